@@ -1,0 +1,47 @@
+"""ament_python package setup for anat_control.
+
+rclpy and the message packages are deliberately not in ``install_requires``: on a ROS 2
+install they come from ``/opt/ros/jazzy``; elsewhere ``requirements/ros-jazzy-pypi.txt``
+brings the PyPI wheels (see README).
+"""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'anat_control'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=[
+        'setuptools',
+        'numpy>=1.26',
+        'numba>=0.59',
+        'matplotlib>=3.8',
+        'PyYAML>=6',
+        'mcap>=1.1',
+        'rosbags>=0.10',
+    ],
+    python_requires='>=3.10',
+    zip_safe=True,
+    maintainer='anat_control developers',
+    maintainer_email='dev@anat-control.invalid',
+    description='NTSOSM-TDE control of uncertain robot arms, with ROS 2 nodes',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'plant = anat_control.nodes.plant:main',
+            'controller = anat_control.nodes.controller:main',
+            'recorder = anat_control.nodes.recorder:main',
+            'bringup = anat_control.bringup:main',
+            'analyze = anat_control.analyze:main',
+            'simulate = anat_control.simulate:main',
+        ],
+    },
+)
