@@ -1,0 +1,304 @@
+"""ANAT-3, the documented stand-in for the paper's 3-DOF ANAT arm (NOTES.md, "ANAT-3").
+
+The rigid-body model of eq. (1), ``M(q) q̈ + C(q, q̇) q̇ + G(q) + F(q̇) = τ + τ_d``, with
+optional viscous and smooth Coulomb friction F and the disturbance τ_d of eq. (31).
+
+Geometry: joint 1 turns about the vertical z axis; joints 2 and 3 turn about horizontal axes
+parallel to y, so links 2 and 3 move in a vertical plane that joint 1 spins. Positive q2, q3
+turn the links downwards (a right-handed rotation about +y takes +x towards −z). Because the
+rods' principal axes lie along and across that plane, M has no coupling between joint 1 and
+joints 2-3, and the whole model reduces to a handful of lumped coefficients (``coefficients``).
+
+The kernels are compiled with numba, because the simulator evaluates them 8,000 times per
+simulated second per plant (RK4 at 0.5 ms) and plain numpy costs microseconds per call.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields
+import math
+
+import numba
+import numpy as np
+
+N_JOINTS = 3
+JOINT_NAMES = ('joint1', 'joint2', 'joint3')
+
+
+def _vector3(name: str, value, positive: bool = False) -> tuple[float, float, float]:
+    array = np.asarray(value, dtype=float)
+    if array.shape != (N_JOINTS,):
+        raise ValueError(f'{name} must have {N_JOINTS} values, got {array.tolist()!r}')
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f'{name} must be finite, got {array.tolist()!r}')
+    if positive and np.any(array <= 0):
+        raise ValueError(f'{name} must be > 0, got {array.tolist()!r}')
+    if not positive and np.any(array < 0):
+        raise ValueError(f'{name} must be >= 0, got {array.tolist()!r}')
+    return tuple(float(v) for v in array)
+
+
+@dataclass(frozen=True)
+class ArmParameters:
+    """Physical parameters of ANAT-3 (defaults: the table in NOTES.md).
+
+    Every field can come from YAML (see :meth:`from_dict`); values are validated on creation.
+
+    Attributes
+    ----------
+    link_lengths : m, links 1-3.
+    link_masses : kg, uniform slender rods.
+    armature : kg·m², reflected rotor inertia added on the diagonal of M.
+    axial_inertia : kg·m², each rod about its own long axis.
+    gravity : m/s², along −z.
+    payload_mass : kg, a point mass at the tip of link 3.
+    viscous_friction : N·m·s/rad per joint.
+    coulomb_friction : N·m per joint, smoothed as ``f_c tanh(q̇ / coulomb_velocity)``.
+    coulomb_velocity : rad/s, the smoothing width of the Coulomb term.
+    """
+
+    link_lengths: tuple[float, float, float] = (0.30, 0.40, 0.35)
+    link_masses: tuple[float, float, float] = (2.0, 1.5, 1.0)
+    armature: tuple[float, float, float] = (0.15, 0.25, 0.10)
+    axial_inertia: tuple[float, float, float] = (1e-3, 1e-4, 1e-4)
+    gravity: float = 9.81
+    payload_mass: float = 0.0
+    viscous_friction: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    coulomb_friction: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    coulomb_velocity: float = 0.01
+
+    def __post_init__(self):
+        for name in ('link_lengths', 'link_masses'):
+            object.__setattr__(self, name, _vector3(name, getattr(self, name), positive=True))
+        for name in ('armature', 'axial_inertia', 'viscous_friction', 'coulomb_friction'):
+            object.__setattr__(self, name, _vector3(name, getattr(self, name)))
+        for name, low in (('gravity', 0.0), ('payload_mass', 0.0)):
+            value = float(getattr(self, name))
+            if not (math.isfinite(value) and value >= low):
+                raise ValueError(f'{name} must be a finite number >= {low}, got {value!r}')
+            object.__setattr__(self, name, value)
+        if not (math.isfinite(self.coulomb_velocity) and self.coulomb_velocity > 0):
+            raise ValueError(f'coulomb_velocity must be > 0, got {self.coulomb_velocity!r}')
+
+    @classmethod
+    def from_dict(cls, values: dict) -> ArmParameters:
+        """Build from a mapping (e.g. YAML); unknown keys are refused by name."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f'unknown arm parameter(s) {unknown}; known: {sorted(known)}')
+        return cls(**values)
+
+    def to_dict(self) -> dict:
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+
+    def coefficients(self) -> np.ndarray:
+        """The lumped coefficients the kernels use (layout: ``_C_*`` indices below)."""
+        l1, l2, l3 = self.link_lengths
+        m1, m2, m3 = self.link_masses
+        del l1, m1  # link 1 lies on joint 1's axis: only its axial inertia matters
+        transverse2 = m2 * l2**2 / 12.0
+        transverse3 = m3 * l3**2 / 12.0
+        mass3 = m3 + self.payload_mass  # link 3 and payload, lumped
+        moment3 = m3 * l3 / 2.0 + self.payload_mass * l3  # first moment about joint 3
+        inertia3 = m3 * (l3 / 2.0) ** 2 + transverse3 + self.payload_mass * l3**2
+        coef = np.zeros(_N_COEF)
+        coef[_C_M11] = self.armature[0] + self.axial_inertia[0]
+        coef[_C_A2] = m2 * (l2 / 2.0) ** 2 + transverse2 + mass3 * l2**2
+        coef[_C_IA2] = self.axial_inertia[1]
+        coef[_C_B] = l2 * moment3
+        coef[_C_J3] = inertia3
+        coef[_C_IA3] = self.axial_inertia[2]
+        coef[_C_ARM2] = self.armature[1]
+        coef[_C_ARM3] = self.armature[2]
+        coef[_C_G2] = self.gravity * (m2 * l2 / 2.0 + mass3 * l2)
+        coef[_C_G3] = self.gravity * moment3
+        coef[_C_VISC:_C_VISC + 3] = self.viscous_friction
+        coef[_C_COUL:_C_COUL + 3] = self.coulomb_friction
+        coef[_C_VS] = self.coulomb_velocity
+        return coef
+
+
+# Layout of the coefficient vector.
+(_C_M11, _C_A2, _C_IA2, _C_B, _C_J3, _C_IA3, _C_ARM2, _C_ARM3, _C_G2, _C_G3) = range(10)
+_C_VISC, _C_COUL, _C_VS = 10, 13, 16
+_N_COEF = 17
+
+
+@numba.njit(cache=True, inline='always')
+def _terms(coef, q2, q3, w1, w2, w3):
+    """Entries of M, C(q, q̇) q̇ and G for ANAT-3 (Christoffel symbols of M)."""
+    s2, c2 = math.sin(q2), math.cos(q2)
+    s3, c3 = math.sin(q3), math.cos(q3)
+    s23 = s2 * c3 + c2 * s3
+    c23 = c2 * c3 - s2 * s3
+    a2, ia2, b, j3, ia3 = coef[1], coef[2], coef[3], coef[4], coef[5]
+    m11 = coef[0] + a2 * c2 * c2 + ia2 * s2 * s2 + 2.0 * b * c2 * c23 + j3 * c23 * c23 \
+        + ia3 * s23 * s23
+    m22 = coef[6] + a2 + j3 + 2.0 * b * c3
+    m23 = j3 + b * c3
+    m33 = coef[7] + j3
+    # ∂M11/∂q2 and ∂M11/∂q3; M22, M23 depend on q3 through b·cos q3.
+    d12 = -2.0 * (a2 - ia2) * s2 * c2 - 2.0 * b * (s2 * c23 + c2 * s23) \
+        - 2.0 * (j3 - ia3) * s23 * c23
+    d13 = -2.0 * b * c2 * s23 - 2.0 * (j3 - ia3) * s23 * c23
+    h = b * s3
+    cqd1 = w1 * (d12 * w2 + d13 * w3)
+    cqd2 = -0.5 * d12 * w1 * w1 - h * (2.0 * w2 * w3 + w3 * w3)
+    cqd3 = -0.5 * d13 * w1 * w1 + h * w2 * w2
+    g2 = -coef[8] * c2 - coef[9] * c23
+    g3 = -coef[9] * c23
+    return m11, m22, m23, m33, d12, d13, h, cqd1, cqd2, cqd3, g2, g3
+
+
+@numba.njit(cache=True, inline='always')
+def _friction(coef, j, w):
+    return coef[10 + j] * w + coef[13 + j] * math.tanh(w / coef[16])
+
+
+@numba.njit(cache=True, inline='always')
+def _disturbance(t, scale, j):
+    """Eq. (31), joint j, times ``scale``."""
+    fast = 0.5 * math.sin(200.0 * math.pi * t)
+    if j == 0:
+        slow = 2.0 * math.sin(t)
+    elif j == 1:
+        slow = math.cos(2.0 * t)
+    else:
+        slow = math.sin(t)
+    return scale * (slow + fast)
+
+
+@numba.njit(cache=True, inline='always')
+def _acceleration(coef, q2, q3, w1, w2, w3, u1, u2, u3):
+    """q̈ for generalised forces u = τ + τ_d (friction is subtracted here)."""
+    m11, m22, m23, m33, _, _, _, cqd1, cqd2, cqd3, g2, g3 = _terms(coef, q2, q3, w1, w2, w3)
+    r1 = u1 - _friction(coef, 0, w1) - cqd1
+    r2 = u2 - _friction(coef, 1, w2) - cqd2 - g2
+    r3 = u3 - _friction(coef, 2, w3) - cqd3 - g3
+    det = m22 * m33 - m23 * m23
+    return r1 / m11, (m33 * r2 - m23 * r3) / det, (m22 * r3 - m23 * r2) / det
+
+
+@numba.njit(cache=True)
+def rk4_hold(coef, q, dq, tau, t0, duration, max_step, disturbance_scale):
+    """Advance (q, dq) in place over ``duration`` s with τ held, by RK4 steps ≤ ``max_step``.
+
+    The step is ``duration / ceil(duration / max_step)``, so a control period is always an
+    integer number of equal RK4 steps and the sample instant is hit exactly.
+    """
+    steps = max(1, int(math.ceil(duration / max_step - 1e-9)))
+    dt = duration / steps
+    x = np.empty(6)
+    k = np.empty((4, 6))
+    for step in range(steps):
+        t = t0 + step * dt
+        for stage in range(4):
+            if stage == 0:
+                ts, frac = t, 0.0
+            elif stage == 3:
+                ts, frac = t + dt, dt
+            else:
+                ts, frac = t + 0.5 * dt, 0.5 * dt
+            for i in range(3):
+                if stage == 0:
+                    x[i], x[3 + i] = q[i], dq[i]
+                else:
+                    x[i] = q[i] + frac * k[stage - 1, i]
+                    x[3 + i] = dq[i] + frac * k[stage - 1, 3 + i]
+            a1, a2, a3 = _acceleration(
+                coef, x[1], x[2], x[3], x[4], x[5],
+                tau[0] + _disturbance(ts, disturbance_scale, 0),
+                tau[1] + _disturbance(ts, disturbance_scale, 1),
+                tau[2] + _disturbance(ts, disturbance_scale, 2))
+            k[stage, 0], k[stage, 1], k[stage, 2] = x[3], x[4], x[5]
+            k[stage, 3], k[stage, 4], k[stage, 5] = a1, a2, a3
+        for i in range(3):
+            q[i] += dt / 6.0 * (k[0, i] + 2.0 * k[1, i] + 2.0 * k[2, i] + k[3, i])
+            dq[i] += dt / 6.0 * (k[0, 3 + i] + 2.0 * k[1, 3 + i] + 2.0 * k[2, 3 + i]
+                                 + k[3, 3 + i])
+
+
+@numba.njit(cache=True, parallel=True)
+def rk4_hold_batch(coefs, q, dq, tau, t0, duration, max_step, disturbance_scale):
+    """:func:`rk4_hold` for B plants at once: coefs (B, 17), q, dq, tau (B, 3), in place."""
+    for b in numba.prange(q.shape[0]):
+        rk4_hold(coefs[b], q[b], dq[b], tau[b], t0, duration, max_step, disturbance_scale)
+
+
+@numba.njit(cache=True)
+def _matrices(coef, q, dq):
+    m11, m22, m23, m33, d12, d13, h, _, _, _, g2, g3 = _terms(coef, q[1], q[2], dq[0], dq[1],
+                                                              dq[2])
+    mass = np.zeros((3, 3))
+    mass[0, 0], mass[1, 1], mass[1, 2], mass[2, 1], mass[2, 2] = m11, m22, m23, m23, m33
+    w1, w2, w3 = dq[0], dq[1], dq[2]
+    cor = np.zeros((3, 3))
+    cor[0, 0] = 0.5 * (d12 * w2 + d13 * w3)
+    cor[0, 1] = 0.5 * d12 * w1
+    cor[0, 2] = 0.5 * d13 * w1
+    cor[1, 0] = -0.5 * d12 * w1
+    cor[1, 1] = -h * w3
+    cor[1, 2] = -h * (w2 + w3)
+    cor[2, 0] = -0.5 * d13 * w1
+    cor[2, 1] = h * w2
+    grav = np.array([0.0, g2, g3])
+    return mass, cor, grav
+
+
+def disturbance(t: float, scale: float = 1.0) -> np.ndarray:
+    """The external disturbance τ_d(t) of eq. (31), N·m, times ``scale``."""
+    return np.array([_disturbance(float(t), float(scale), j) for j in range(N_JOINTS)])
+
+
+@dataclass
+class Anat3:
+    """The ANAT-3 arm: M(q), C(q, q̇), G(q) and forward dynamics of eq. (1).
+
+    Parameters
+    ----------
+    params : ArmParameters
+    """
+
+    params: ArmParameters = field(default_factory=ArmParameters)
+
+    def __post_init__(self):
+        self.coef = self.params.coefficients()
+
+    def mass_matrix(self, q) -> np.ndarray:
+        """M(q), symmetric positive definite (Property 1)."""
+        return _matrices(self.coef, _as3(q), np.zeros(3))[0]
+
+    def coriolis_matrix(self, q, dq) -> np.ndarray:
+        """C(q, q̇) from the Christoffel symbols of M, so that Ṁ − 2C is skew-symmetric."""
+        return _matrices(self.coef, _as3(q), _as3(dq))[1]
+
+    def gravity(self, q) -> np.ndarray:
+        """G(q) = ∂V/∂q."""
+        return _matrices(self.coef, _as3(q), np.zeros(3))[2]
+
+    def friction(self, dq) -> np.ndarray:
+        dq = _as3(dq)
+        return np.array([_friction(self.coef, j, dq[j]) for j in range(N_JOINTS)])
+
+    def forward_dynamics(self, q, dq, tau, tau_d=None) -> np.ndarray:
+        """q̈ = M⁻¹ (τ + τ_d − C q̇ − G − F(q̇)), eq. (1)."""
+        u = _as3(tau) + (0.0 if tau_d is None else _as3(tau_d))
+        q, dq = _as3(q), _as3(dq)
+        return np.array(_acceleration(self.coef, q[1], q[2], dq[0], dq[1], dq[2], *u))
+
+    def kinetic_energy(self, q, dq) -> float:
+        dq = _as3(dq)
+        return 0.5 * float(dq @ self.mass_matrix(q) @ dq)
+
+    def potential_energy(self, q) -> float:
+        """V(q), zero with links 2-3 horizontal (gravity along −z)."""
+        q = _as3(q)
+        g2, g3 = self.coef[_C_G2], self.coef[_C_G3]
+        return -g2 * math.sin(q[1]) - g3 * math.sin(q[1] + q[2])
+
+
+def _as3(value) -> np.ndarray:
+    array = np.asarray(value, dtype=float)
+    if array.shape != (N_JOINTS,):
+        raise ValueError(f'expected {N_JOINTS} joint values, got shape {array.shape}')
+    return array
