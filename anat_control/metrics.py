@@ -1,0 +1,248 @@
+"""Performance and chattering metrics of one recorded run (a :class:`~anat_control.trace.Trace`).
+
+Every metric is per joint and JSON-ready: python floats in lists, ``None`` where a value is
+undefined (never converged, no sliding variable, ...). All times are measured from the first
+sample ``t[0]``, so a run rebuilt from a bag (whose clock does not start at 0) gives the same
+numbers as the simulator.
+
+Samples may be non-uniform in time (driver jitter): averages are time-weighted (trapezoid rule)
+and the spectrum is taken after resampling onto a uniform grid.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from anat_control.trace import Trace
+
+# Per-joint keys of :func:`compute`, in table order, with the short headers of format_table.
+PER_JOINT_COLUMNS = {
+    'rms_after': 'rms|e|',
+    'max_after': 'max|e|',
+    'convergence_time_s': 't_conv',
+    'torque_tv_per_s': 'TV(tau)/s',
+    'hf_power_share': 'hf_share',
+    'peak_torque': 'max|tau|',
+    'reaching_time_s': 't_reach',
+    'reaching_bound_s': 'bound(20)',
+    's0': '|S(0)|',
+}
+
+
+def compute(trace: Trace, settle_time: float = 5.0, band: float = 1e-2,
+            hf_cutoff_hz: float = 10.0, switching_gain=None) -> dict:
+    """Compute the tracking, chattering and reaching metrics of one run.
+
+    Parameters
+    ----------
+    trace : Trace
+        The run. ``S`` may be all-NaN (laws without a second order surface).
+    settle_time : float
+        Start of the steady-state window, in seconds from ``t[0]``.
+    band : float
+        Convergence band on ``|ε|`` (rad).
+    hf_cutoff_hz : float
+        Frequency above which torque power counts as chattering.
+    switching_gain : array-like or float, optional
+        The switching gains ``K_i`` of eq. (10), one per joint (a scalar is broadcast).
+        Needed only for ``reaching_bound_s``.
+
+    Returns
+    -------
+    dict
+        Per-joint lists under the keys of :data:`PER_JOINT_COLUMNS`:
+
+        - ``rms_after``, ``max_after``: RMS and max of ``|ε|`` over ``t ≥ settle_time``;
+        - ``convergence_time_s``: first sample time after which ``|ε| < band`` until the end,
+          ``None`` if the last sample is outside the band;
+        - ``torque_tv_per_s``: total variation ``Σ|τ_{k+1} − τ_k|`` over the steady-state
+          window divided by its duration;
+        - ``hf_power_share``: share of the power of the mean-removed steady-state torque above
+          ``hf_cutoff_hz`` (``None`` for a constant torque);
+        - ``peak_torque``: max ``|τ|`` over the whole run;
+        - ``reaching_time_s``: first sample at which ``S_i`` changes sign or is exactly 0;
+        - ``reaching_bound_s``: the finite reaching time bound of eq. (20) with ``δ_i = 0``,
+          ``|S_i(0)| / K_i``;
+        - ``s0``: ``|S_i(0)|``.
+
+        Plus the scalars ``settle_time_s``, ``band_rad``, ``hf_cutoff_hz``, ``n_samples``,
+        ``duration_s``, the list ``joint_names`` and ``settings`` (``trace.settings``).
+
+    Raises
+    ------
+    ValueError
+        If fewer than two samples lie at or after ``settle_time``.
+    """
+    t = np.asarray(trace.t, dtype=float) - float(trace.t[0])
+    after = t >= settle_time
+    if np.count_nonzero(after) < 2:
+        raise ValueError(
+            f'trace too short for metrics: it lasts {t[-1]:.3g} s and needs at least two '
+            f'samples at or after settle_time={settle_time:g} s')
+    abs_eps = np.abs(trace.eps)
+    tau = np.asarray(trace.tau, dtype=float)
+    n = trace.n_joints
+    t_after, window = t[after], t[after][-1] - t[after][0]
+
+    result = {
+        'rms_after': [_float(np.sqrt(_time_mean(abs_eps[after, i] ** 2, t_after)))
+                      for i in range(n)],
+        'max_after': [_float(np.max(abs_eps[after, i])) for i in range(n)],
+        'convergence_time_s': [_convergence_time(t, abs_eps[:, i], band) for i in range(n)],
+        'torque_tv_per_s': [_float(np.sum(np.abs(np.diff(tau[after, i]))) / window)
+                            for i in range(n)],
+        'hf_power_share': [_hf_power_share(t_after, tau[after, i], hf_cutoff_hz)
+                           for i in range(n)],
+        'peak_torque': [_float(np.nanmax(np.abs(tau[:, i]))) for i in range(n)],
+    }
+    result.update(_reaching(t, np.asarray(trace.S, dtype=float), switching_gain))
+    result.update({
+        'settle_time_s': float(settle_time),
+        'band_rad': float(band),
+        'hf_cutoff_hz': float(hf_cutoff_hz),
+        'n_samples': len(trace),
+        'duration_s': float(t[-1]),
+        'joint_names': list(trace.joint_names),
+        'settings': trace.settings,
+    })
+    return result
+
+
+def _float(x) -> float | None:
+    """A JSON-ready float: NaN and inf become None."""
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _time_mean(values: np.ndarray, t: np.ndarray) -> float:
+    """Time-weighted mean (trapezoid rule), so jittered sampling does not bias it."""
+    return np.sum(0.5 * (values[1:] + values[:-1]) * np.diff(t)) / (t[-1] - t[0])
+
+
+def _convergence_time(t: np.ndarray, abs_eps: np.ndarray, band: float) -> float | None:
+    outside = np.flatnonzero(~(abs_eps < band))  # NaN counts as outside
+    if outside.size == 0:
+        return float(t[0])
+    last_out = outside[-1]
+    return None if last_out == t.size - 1 else float(t[last_out + 1])
+
+
+def _hf_power_share(t: np.ndarray, tau: np.ndarray, cutoff_hz: float) -> float | None:
+    # The FFT needs a uniform grid: resample at the median period, which jitter barely moves.
+    dt = float(np.median(np.diff(t)))
+    grid = t[0] + dt * np.arange(int(np.floor((t[-1] - t[0]) / dt + 1e-9)) + 1)
+    x = np.interp(grid, t, tau)
+    x = x - x.mean()
+    # A Hann window keeps the leakage of the large, slow tracking torque (not periodic in the
+    # window) from being counted as chattering; a ratio of powers does not need its scaling.
+    power = np.abs(np.fft.rfft(x * np.hanning(x.size))) ** 2
+    freqs = np.fft.rfftfreq(x.size, dt)
+    total = power.sum()
+    if not total > 0:
+        return None
+    return float(power[freqs > cutoff_hz].sum() / total)
+
+
+def _reaching(t: np.ndarray, S: np.ndarray, switching_gain) -> dict:
+    """Reaching time of each S_i, |S_i(0)| and the bound of eq. (20) with δ_i = 0."""
+    n = S.shape[1]
+    gains = None if switching_gain is None else np.broadcast_to(
+        np.asarray(switching_gain, dtype=float), (n,))
+    times, bounds, s0 = [], [], []
+    for i in range(n):
+        column = S[:, i]
+        if not np.isfinite(column[0]):
+            times.append(None)
+            bounds.append(None)
+            s0.append(None)
+            continue
+        finite = np.isfinite(column)
+        signs = np.sign(column[finite])
+        # Reached at the first exact zero or the first sample whose sign differs from S(0).
+        hits = np.flatnonzero((signs == 0) | (signs != signs[0]))
+        times.append(float(t[finite][hits[0]]) if hits.size else None)
+        s0.append(float(abs(column[0])))
+        bounds.append(None if gains is None else _float(abs(column[0]) / gains[i]))
+    return {'reaching_time_s': times, 'reaching_bound_s': bounds, 's0': s0}
+
+
+def format_table(results: dict[str, dict]) -> str:
+    """Plain-text table of :func:`compute` results, one row per (law, joint).
+
+    Parameters
+    ----------
+    results : dict
+        ``{law: compute(...)}``.
+
+    Returns
+    -------
+    str
+        Aligned columns, numbers as ``1.23e-04``, ``-`` where a value is undefined.
+    """
+    header = ['law', 'joint', *PER_JOINT_COLUMNS.values()]
+    rows = []
+    for law, metrics in results.items():
+        n = len(metrics['rms_after'])
+        names = metrics.get('joint_names') or [f'j{i + 1}' for i in range(n)]
+        for i in range(n):
+            rows.append([law, str(names[i]),
+                         *(_engineering(metrics[key][i]) for key in PER_JOINT_COLUMNS)])
+    widths = [max(len(row[c]) for row in [header, *rows]) for c in range(len(header))]
+    text_columns = 2  # law and joint read better left-aligned, numbers right-aligned
+    lines = ['  '.join(cell.ljust(w) if c < text_columns else cell.rjust(w)
+                       for c, (cell, w) in enumerate(zip(row, widths, strict=True)))
+             for row in [header, *rows]]
+    lines.insert(1, '  '.join('-' * w for w in widths))
+    return '\n'.join(lines)
+
+
+def _engineering(value) -> str:
+    return '-' if value is None else f'{value:.2e}'
+
+
+def write_json(path, results: dict[str, dict], extra: dict | None = None) -> Path:
+    """Write ``{law: metrics, **extra}`` as strict JSON.
+
+    Parameters
+    ----------
+    path : str or Path
+        Output file (usually ``metrics.json``).
+    results : dict
+        ``{law: compute(...)}``; each entry already carries its ``settings``.
+    extra : dict, optional
+        More top-level entries (scenario, versions, ...); must not reuse a law name.
+
+    Returns
+    -------
+    Path
+        The file written. numpy scalars and arrays become floats and lists, NaN and inf null.
+    """
+    extra = extra or {}
+    clash = set(extra) & set(results)
+    if clash:
+        raise ValueError(f'extra keys {sorted(clash)} collide with law names')
+    path = Path(path)
+    with path.open('w') as f:
+        json.dump(to_jsonable({**results, **extra}), f, indent=2, allow_nan=False)
+        f.write('\n')
+    return path
+
+
+def to_jsonable(value):
+    """Recursively turn numpy values, tuples and paths into plain JSON types (NaN → None)."""
+    if isinstance(value, dict):
+        return {str(k): to_jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [to_jsonable(v) for v in value]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return _float(value)
+    if isinstance(value, Path):
+        return str(value)
+    return value

@@ -1,0 +1,99 @@
+"""Figures: every expected PNG is written, is a real image, and no figure stays open."""
+from __future__ import annotations
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+
+from anat_control import figures
+from anat_control.trace import Trace
+
+PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
+GAINS = {'lam1': [5.0, 5.0, 5.0], 'lam2': 2.0, 'alpha': 0.25, 'beta': 0.4}
+
+
+def synthetic_run(law: str, duration=8.0, dt=0.01, settings=None) -> Trace:
+    """A 3-joint run converging like e^{-2t}, with a chattering torque for smc."""
+    t = np.arange(int(round(duration / dt)) + 1) * dt
+    amplitude = np.array([0.5, 0.4, 0.3])
+    q_d = amplitude * np.sin(t)[:, None]
+    dq_d = amplitude * np.cos(t)[:, None]
+    eps0 = np.array([0.15, -0.1, 0.1])
+    eps = eps0 * np.exp(-2 * t)[:, None]
+    deps = -2 * eps
+    tau = 2.0 * np.sin(t)[:, None] + np.array([0.0, 3.0, 1.0])
+    nan = np.full_like(q_d, np.nan)
+    sigma, S = nan, nan
+    if law == 'smc':
+        tau = tau + 0.3 * np.sign(np.sin(2 * np.pi * 40 * t))[:, None]
+        sigma = deps + 5 * eps
+    if law == 'ntsosm':
+        sigma = deps + 5 * eps
+        S = np.exp(-3 * t)[:, None] * eps0
+    return Trace(t=t, q=q_d + eps, dq=dq_d + deps, q_d=q_d, dq_d=dq_d, tau=tau, sigma=sigma,
+                 S=S, h_hat=nan, joint_names=['joint1', 'joint2', 'joint3'], law=law,
+                 settings=settings or {})
+
+
+def assert_png(path):
+    data = path.read_bytes()
+    assert data[:8] == PNG_SIGNATURE, path
+    assert len(data) > 10_000, f'{path} is suspiciously small ({len(data)} bytes)'
+
+
+def test_write_all_writes_every_figure_and_closes_them(tmp_path):
+    traces = {law: synthetic_run(law) for law in ('ntsosm', 'smc', 'tdc')}
+    paths = figures.write_all(traces, tmp_path / 'figs', gains=GAINS)
+    expected = {f'{law}_{kind}.png' for law in traces for kind in ('tracking', 'error', 'torque')}
+    expected |= {'ntsosm_sliding.png', 'ntsosm_phase.png', 'comparison.png'}
+    assert {p.name for p in paths} == expected
+    assert sorted(p.name for p in (tmp_path / 'figs').iterdir()) == sorted(expected)
+    for path in paths:
+        assert_png(path)
+    assert plt.get_fignums() == []
+
+
+def test_single_law_takes_phase_gains_from_settings_and_has_no_comparison(tmp_path):
+    traces = {'ntsosm': synthetic_run('ntsosm', settings={'gains': {**GAINS, 'K': 2.0}})}
+    names = {p.name for p in figures.write_all(traces, tmp_path)}
+    assert names == {'ntsosm_tracking.png', 'ntsosm_error.png', 'ntsosm_torque.png',
+                     'ntsosm_sliding.png', 'ntsosm_phase.png'}
+    assert plt.get_fignums() == []
+
+
+def test_phase_plane_is_skipped_without_gains_and_rejects_incomplete_gains(tmp_path):
+    traces = {'ntsosm': synthetic_run('ntsosm')}
+    assert 'ntsosm_phase.png' not in {p.name for p in figures.write_all(traces, tmp_path)}
+    with pytest.raises(KeyError, match='beta'):
+        figures.write_all(traces, tmp_path, gains={'lam1': 5, 'lam2': 2, 'alpha': 0.25})
+    assert plt.get_fignums() == []
+
+
+def test_plot_sliding_skips_a_law_without_sliding_variables(tmp_path):
+    path = tmp_path / 'tdc_sliding.png'
+    assert figures.plot_sliding(synthetic_run('tdc'), path) is None
+    assert not path.exists()
+    assert_png(figures.plot_sliding(synthetic_run('smc'), tmp_path / 'smc_sliding.png'))
+    assert plt.get_fignums() == []
+
+
+def test_short_run_without_steady_state_still_plots(tmp_path):
+    assert_png(figures.plot_error(synthetic_run('ntsosm', duration=3.0), tmp_path / 'e.png'))
+    assert plt.get_fignums() == []
+
+
+def test_figure_is_closed_when_saving_fails(tmp_path):
+    with pytest.raises(FileNotFoundError):
+        figures.plot_torque(synthetic_run('smc'), tmp_path / 'missing_dir' / 'torque.png')
+    assert plt.get_fignums() == []
+
+
+def test_surface_velocity_is_the_scalar_form_of_eq_4():
+    eps = np.array([-0.2, -0.01, 0.0, 0.04])
+    alpha, beta, lam1, lam2, t = 0.25, 0.4, 5.0, 2.0, 1.5
+    expected = -lam1 * eps - lam2 * np.exp(-beta * t) * np.sign(eps) * np.sqrt(np.abs(eps))
+    got = figures.surface_velocity(eps, t, lam1, lam2, alpha, beta)
+    np.testing.assert_allclose(got, expected)
+    # Far in time the terminal term has decayed: the surface is the linear one.
+    np.testing.assert_allclose(figures.surface_velocity(eps, 100.0, lam1, lam2, alpha, beta),
+                               -lam1 * eps, atol=1e-12)
