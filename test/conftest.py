@@ -7,9 +7,9 @@ from __future__ import annotations
 
 import fcntl
 import os
+from pathlib import Path
 import sys
 import tempfile
-from pathlib import Path
 
 import pytest
 
@@ -23,7 +23,7 @@ def claim_domain_id(first: int = 1, last: int = 100) -> int:
     start = os.getpid() % (last - first + 1)
     for offset in range(last - first + 1):
         domain = first + (start + offset) % (last - first + 1)
-        handle = open(_LOCK_DIR / f'{domain}.lock', 'w')
+        handle = open(_LOCK_DIR / f'{domain}.lock', 'w')  # noqa: SIM115 (held open)
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
@@ -31,7 +31,7 @@ def claim_domain_id(first: int = 1, last: int = 100) -> int:
             continue
         _held[domain] = handle
         return domain
-    raise RuntimeError('no free ROS_DOMAIN_ID between %d and %d' % (first, last))
+    raise RuntimeError(f'no free ROS_DOMAIN_ID between {first} and {last}')
 
 
 def release_domain_id(domain: int) -> None:

@@ -48,7 +48,7 @@ def kinetic_energy_from_bodies(params, q, dq, h=1e-5):
     """Σ ½ m v² + ½ ωᵀ I ω, velocities by central differences along q̇, plus rotor inertia."""
     before, after = _bodies(params, q - h * dq), _bodies(params, q + h * dq)
     energy = 0.5 * float(np.sum(np.asarray(params.armature) * dq**2))
-    for (m, p0, r0, inertia), (_, p1, r1, _) in zip(before, after):
+    for (m, p0, r0, inertia), (_, p1, r1, _) in zip(before, after, strict=True):
         v = (p1 - p0) / (2 * h)
         r = 0.5 * (r0 + r1)
         omega_hat = (r1 - r0) / (2 * h) @ r.T

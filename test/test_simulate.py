@@ -1,0 +1,86 @@
+"""The offline closed loop: the paper's claims on ANAT-3, reproducibility, batch, CLI."""
+import json
+
+import numpy as np
+import pytest
+
+from anat_control import metrics
+from anat_control.laws import LawSettings
+from anat_control.scenario import get_scenario
+from anat_control.simulate import main, perturbed_arms, simulate, simulate_batch
+
+
+@pytest.fixture(scope='module')
+def paper_metrics():
+    scenario = get_scenario('paper')
+    return {law: metrics.compute(simulate(scenario, LawSettings(law=law)))
+            for law in ('ntsosm', 'smc')}
+
+
+def test_ntsosm_tracks_to_a_milliradian_on_paper(paper_metrics):
+    assert max(paper_metrics['ntsosm']['rms_after']) <= 1e-3
+
+
+def test_ntsosm_is_chattering_free_next_to_smc(paper_metrics):
+    """Similar tracking, no chattering (Section 4.3): TV ≤ SMC's / 5 on every joint."""
+    ours, smc = paper_metrics['ntsosm'], paper_metrics['smc']
+    for j in range(3):
+        assert ours['torque_tv_per_s'][j] <= smc['torque_tv_per_s'][j] / 5
+        assert ours['hf_power_share'][j] < smc['hf_power_share'][j]
+    assert np.mean(ours['rms_after']) <= np.mean(smc['rms_after'])
+
+
+@pytest.mark.parametrize('rate_hz', [50.0, 200.0])
+def test_other_rates_still_track(rate_hz):
+    """NOTES: eq. (31)'s 100 Hz term aliases to 0 at exactly 100 Hz; other rates must work."""
+    trace = simulate(get_scenario('paper', duration=10.0, control_period=1 / rate_hz))
+    assert max(metrics.compute(trace)['rms_after']) < 5e-3
+
+
+def test_robust_scenario_is_reproducible_and_tracks():
+    scenario = get_scenario('robust', duration=8.0)
+    first, second = simulate(scenario), simulate(scenario)
+    np.testing.assert_array_equal(first.q, second.q)
+    np.testing.assert_array_equal(first.t, second.t)
+    assert np.ptp(np.diff(first.t)) > 1e-4  # the jitter is there
+    assert max(metrics.compute(first)['rms_after']) < 2e-3
+    other = simulate(scenario.replace(seed=5))
+    assert not np.array_equal(first.q, other.q)
+
+
+def test_batch_of_one_nominal_plant_equals_the_single_run():
+    scenario = get_scenario('paper', duration=2.0)
+    arm = scenario.arm
+    batch = simulate_batch(scenario, [arm, arm])
+    single = simulate(scenario)
+    np.testing.assert_array_equal(batch.eps[:, 0], single.eps)
+    np.testing.assert_array_equal(batch.tau[:, 1], single.tau)
+
+
+def test_monte_carlo_batch_stays_stable():
+    scenario = get_scenario('paper', duration=8.0)
+    batch = simulate_batch(scenario, perturbed_arms(16, seed=2))
+    late = batch.t >= 5.0
+    rms = np.sqrt(np.mean(batch.eps[late] ** 2, axis=0))
+    assert np.all(np.isfinite(rms)) and rms.max() < 5e-3
+
+
+def test_command_line_writes_metrics_and_figures(tmp_path, capsys):
+    assert main(['--scenario', 'paper', '--law', 'all', '--duration', '6',
+                 '--out', str(tmp_path)]) == 0
+    table = capsys.readouterr().out
+    assert 'ntsosm' in table and 'tdc' in table
+    data = json.loads((tmp_path / 'metrics.json').read_text())
+    for law in ('ntsosm', 'smc', 'tdc'):
+        for key in ('rms_after', 'max_after', 'convergence_time_s', 'torque_tv_per_s',
+                    'hf_power_share', 'peak_torque'):
+            assert len(data[law][key]) == 3
+        assert data[law]['settings']['scenario']['duration'] == 6.0
+    assert (tmp_path / 'ntsosm_torque.png').stat().st_size > 10_000
+    assert (tmp_path / 'comparison.png').exists()
+
+
+def test_command_line_refuses_a_bad_rate(capsys):
+    with pytest.raises(SystemExit):
+        main(['--rate', '-5'])
+    assert '--rate' in capsys.readouterr().err
