@@ -1,0 +1,317 @@
+"""Core speed of anat_control: law update cost, simulator speed, Monte-Carlo batch throughput.
+
+Run by hand: ``python bench/bench_core.py [--quick] [--out bench/results/core.json]``.
+
+The machine this runs on may be a shared, noisy VM, so every figure is the median (with p10
+and p90) over repeats, and variants that are compared with each other (the three laws and the
+numpy reference; paper and robust; batch sizes and thread counts) are measured round-robin in
+the same rounds, so that a burst of load from elsewhere hits all of them alike.
+"""
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+import contextlib
+from datetime import datetime, timezone
+import gc
+import json
+import math
+import os
+from pathlib import Path
+import platform
+import subprocess
+import sys
+import time
+
+import numba
+import numpy as np
+
+from anat_control.laws import LAWS, LawSettings, make_law
+from anat_control.scenario import get_scenario
+from anat_control.simulate import perturbed_arms, reference_of, simulate, simulate_batch
+
+ROOT = Path(__file__).resolve().parent
+DEFAULT_OUT = ROOT / 'results' / 'core.json'
+
+LAW_TARGET_US = 10.0          # µs per TdeLaw.update, at most
+SIM_TARGET_SPEED = 50.0       # simulated s per wall s, at least
+BATCH_TARGET_SPEED = 2000.0   # simulated plant-s per wall s, at least
+
+FULL = {'law_repeats': 20, 'law_steps': 2000, 'sim_repeats': 7,
+        'batch_repeats': 5, 'batch': {64: 20.0, 256: 5.0, 1024: 5.0}}
+QUICK = {'law_repeats': 5, 'law_steps': 500, 'sim_repeats': 2,
+         'batch_repeats': 2, 'batch': {64: 2.0, 256: 1.0}}
+
+
+class NumpyNtsosm:
+    """Plain numpy transcription of the discrete NTSOSM-TDE law of NOTES.md, for comparison.
+
+    Default mode only: S(0) = 0, velocity acceleration estimate, no low-pass, no limits,
+    τ_init = 0.
+    """
+
+    def __init__(self, s: LawSettings | None = None):
+        s = s or LawSettings()
+        self.lam1, self.lam2, self.lam3, self.K, self.m_bar = (
+            np.asarray(v, dtype=float) for v in
+            (s.lambda1, s.lambda2, s.lambda3, s.switching_gain, s.m_bar))
+        self.alpha, self.beta, self.rho_min = s.alpha, s.beta, s.rho_min
+        self.k = 0
+
+    def update(self, t, q, dq, q_d, dq_d, ddq_d):
+        e, ed = q - q_d, dq - dq_d
+        if self.k == 0:
+            self.t0, h = t, 0.0
+        else:
+            h = t - self.t_prev
+        rho = e @ e + self.rho_min
+        g = math.exp(-self.beta * (t - self.t0)) * rho ** -self.alpha
+        sigma = ed + self.lam1 * e + self.lam2 * g * e                                 # (4)
+        E = g * (ed - self.beta * e - 2.0 * self.alpha * (e @ ed) / rho * e)           # (7)
+        w = ddq_d - self.lam1 * ed - self.lam2 * E - self.lam3 * sigma
+        if self.k == 0:
+            phi = np.zeros_like(e)
+            tau = self.m_bar * w                                         # τ_0 = M̄ ∫u_0
+        else:
+            S = (sigma - self.sigma) / h + self.lam3 * sigma                           # (9)
+            phi = self.phi + h * np.sign(S)
+            accel = (dq - self.dq) / h
+            tau = self.tau - self.m_bar * accel + self.m_bar * (w - self.K * phi)      # (18)
+        self.sigma, self.phi, self.dq, self.tau = sigma, phi, dq, tau
+        self.t_prev, self.k = t, self.k + 1
+        return tau
+
+
+@contextlib.contextmanager
+def _no_gc():
+    """Timed sections run without the cyclic garbage collector (as timeit does)."""
+    enabled = gc.isenabled()
+    gc.collect()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
+
+
+def _wall(fn: Callable[[], object]) -> float:
+    with _no_gc():
+        start = time.perf_counter()
+        fn()
+        return time.perf_counter() - start
+
+
+def figure(samples, unit: str, target: float | None = None, better: str = 'lower',
+           **extra) -> dict:
+    """Median, p10 and p90 of samples, and whether the median meets the target."""
+    values = np.asarray(samples, dtype=float)
+    p10, median, p90 = (float(v) for v in np.percentile(values, [10, 50, 90]))
+    passed = None
+    if target is not None:
+        passed = bool(median <= target) if better == 'lower' else bool(median >= target)
+    return {'unit': unit, 'median': median, 'p10': p10, 'p90': p90,
+            'repeats': int(values.size), 'target': target,
+            'better': better if target is not None else None, 'pass': passed, **extra}
+
+
+def recorded_inputs(steps: int) -> tuple[list[tuple], np.ndarray]:
+    """The law inputs of a 'paper' ntsosm closed-loop run, one tuple per sample, and its τ."""
+    scenario = get_scenario('paper')
+    trace = simulate(scenario, LawSettings(law='ntsosm'))
+    if steps > len(trace):
+        raise ValueError(f'the paper trace has {len(trace)} samples, asked for {steps}')
+    reference = reference_of(scenario)
+    inputs = [(float(trace.t[k]), trace.q[k].copy(), trace.dq[k].copy(), trace.q_d[k].copy(),
+               trace.dq_d[k].copy(), np.array(reference.evaluate(trace.t[k])[2]))
+              for k in range(steps)]
+    return inputs, trace.tau[:steps]
+
+
+def _replay(update, inputs) -> None:
+    for args in inputs:
+        update(*args)
+
+
+def bench_laws(cfg: dict) -> tuple[dict, dict]:
+    """µs per update for each law (TdeLaw) and for NumpyNtsosm, measured round-robin."""
+    inputs, trace_tau = recorded_inputs(cfg['law_steps'])
+    laws = {name: make_law(LawSettings(law=name), n_joints=3) for name in LAWS}
+
+    # Validate: the replay reproduces the closed loop, and the numpy transcription agrees.
+    laws['ntsosm'].reset()
+    tde_tau = np.array([laws['ntsosm'].update(*args) for args in inputs])
+    reference = NumpyNtsosm()
+    numpy_tau = np.array([reference.update(*args) for args in inputs])
+    replay_error = float(np.max(np.abs(tde_tau - trace_tau)))
+    numpy_error = float(np.max(np.abs(numpy_tau - tde_tau)))
+    if not replay_error <= 1e-12:
+        raise AssertionError(f'TdeLaw replay differs from the simulate() trace by '
+                             f'{replay_error:.3g} N·m')
+    if not numpy_error <= 1e-9:
+        raise AssertionError(f'NumpyNtsosm differs from TdeLaw by {numpy_error:.3g} N·m')
+
+    for law in laws.values():  # warm-up (numba is compiled or loaded from cache already)
+        law.reset()
+        _replay(law.update, inputs[:50])
+
+    steps = len(inputs)
+    times = {name: [] for name in (*LAWS, 'numpy_ntsosm')}
+    for _ in range(cfg['law_repeats']):
+        for name, law in laws.items():
+            law.reset()
+            times[name].append(_wall(lambda law=law: _replay(law.update, inputs)) / steps * 1e6)
+        reference = NumpyNtsosm()
+        times['numpy_ntsosm'].append(
+            _wall(lambda ref=reference: _replay(ref.update, inputs)) / steps * 1e6)
+
+    figures = {f'law_update_us.{name}': figure(times[name], 'us/step', LAW_TARGET_US,
+                                               steps=steps)
+               for name in LAWS}
+    figures['law_update_us.numpy_ntsosm'] = figure(times['numpy_ntsosm'], 'us/step',
+                                                   steps=steps)
+    ratio = np.divide(times['numpy_ntsosm'], times['ntsosm'])  # paired by round
+    figures['law_update_ratio.numpy_over_tdelaw'] = figure(ratio, 'x', better='higher')
+    checks = {'replay_vs_trace_max_abs_nm': replay_error,
+              'numpy_vs_tdelaw_max_abs_nm': numpy_error, 'steps': steps}
+    return figures, checks
+
+
+def bench_simulator(cfg: dict) -> dict:
+    """Simulated seconds per wall second of simulate(), ntsosm, for 'paper' and 'robust'."""
+    scenarios = {name: get_scenario(name) for name in ('paper', 'robust')}
+    settings = LawSettings(law='ntsosm')
+    for scenario in scenarios.values():
+        simulate(scenario.replace(duration=0.1), settings)  # warm-up
+    speeds = {name: [] for name in scenarios}
+    for _ in range(cfg['sim_repeats']):
+        for name, scenario in scenarios.items():
+            wall = _wall(lambda sc=scenario: simulate(sc, settings))
+            speeds[name].append(scenario.duration / wall)
+    return {f'sim_speed.{name}': figure(speeds[name], 'sim_s/wall_s', SIM_TARGET_SPEED,
+                                        better='higher', duration_s=scenarios[name].duration)
+            for name in scenarios}
+
+
+def bench_batch(cfg: dict) -> dict:
+    """Plant-seconds per wall second of simulate_batch, at numba's default thread count and
+    (for comparison, no target) on one thread."""
+    default_threads = numba.get_num_threads()
+    thread_counts = sorted({default_threads, 1}, reverse=True)
+    cases = {size: (get_scenario('paper', duration=duration), perturbed_arms(size))
+             for size, duration in cfg['batch'].items()}
+    warm = get_scenario('paper', duration=0.1)
+    for threads in thread_counts:
+        numba.set_num_threads(threads)
+        simulate_batch(warm, perturbed_arms(8))  # warm-up: compile/load, start the pool
+    speeds = {(size, threads): [] for size in cases for threads in thread_counts}
+    try:
+        for _ in range(cfg['batch_repeats']):
+            for size, (scenario, arms) in cases.items():
+                for threads in thread_counts:
+                    numba.set_num_threads(threads)
+                    wall = _wall(lambda sc=scenario, a=arms: simulate_batch(sc, a))
+                    speeds[size, threads].append(size * scenario.duration / wall)
+    finally:
+        numba.set_num_threads(default_threads)
+    figures = {}
+    for (size, threads), values in speeds.items():
+        key = f'batch_speed.B{size}' + ('' if threads == default_threads else '.1thread')
+        target = BATCH_TARGET_SPEED if threads == default_threads else None
+        figures[key] = figure(values, 'plant_s/wall_s', target, better='higher', batch=size,
+                              duration_s=cases[size][0].duration, threads=threads)
+    return figures
+
+
+def machine_info() -> dict:
+    model = None
+    with contextlib.suppress(OSError):
+        for line in Path('/proc/cpuinfo').read_text().splitlines():
+            if line.startswith('model name'):
+                model = line.split(':', 1)[1].strip()
+                break
+    try:
+        layer = numba.threading_layer()
+    except ValueError:  # no parallel region has run yet
+        layer = None
+    affinity = len(os.sched_getaffinity(0)) if hasattr(os, 'sched_getaffinity') else None
+    return {'platform': platform.platform(), 'machine': platform.machine(), 'cpu_model': model,
+            'cpu_count': os.cpu_count(), 'cpu_affinity': affinity,
+            'python': platform.python_version(), 'numpy': np.__version__,
+            'numba': numba.__version__, 'numba_threads': numba.get_num_threads(),
+            'numba_threading_layer': layer}
+
+
+def git_commit() -> str | None:
+    try:
+        out = subprocess.run(['git', 'rev-parse', 'HEAD'], cwd=ROOT, capture_output=True,
+                             text=True, timeout=10, check=True)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip() or None
+
+
+def format_table(figures: dict) -> str:
+    lines = [f'{"figure":<38} {"median":>10} {"p10":>10} {"p90":>10}  {"unit":<15} '
+             f'{"target":>10}  result']
+    for name, f in figures.items():
+        if f['target'] is None:
+            target, verdict = '-', 'info'
+        else:
+            target = ('<= ' if f['better'] == 'lower' else '>= ') + f'{f["target"]:g}'
+            verdict = 'PASS' if f['pass'] else 'FAIL'
+        lines.append(f'{name:<38} {f["median"]:>10.4g} {f["p10"]:>10.4g} {f["p90"]:>10.4g}  '
+                     f'{f["unit"]:<15} {target:>10}  {verdict}')
+    return '\n'.join(lines)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--quick', action='store_true',
+                        help='few repeats and short runs (a smoke run of well under 20 s)')
+    parser.add_argument('--out', type=Path, default=DEFAULT_OUT,
+                        help=f'JSON output (default {DEFAULT_OUT.relative_to(ROOT.parent)})')
+    args = parser.parse_args(argv)
+    cfg = QUICK if args.quick else FULL
+    started = time.perf_counter()
+    load_before = os.getloadavg()
+
+    figures, checks = {}, {}
+    print('law update cost ...', flush=True)
+    law_figures, checks['law'] = bench_laws(cfg)
+    figures.update(law_figures)
+    print('simulator speed ...', flush=True)
+    figures.update(bench_simulator(cfg))
+    print('batch throughput ...', flush=True)
+    figures.update(bench_batch(cfg))
+
+    targeted = [f['pass'] for f in figures.values() if f['target'] is not None]
+    result = {
+        'benchmark': 'core',
+        'date': datetime.now(timezone.utc).isoformat(timespec='seconds'),
+        'git_commit': git_commit(),
+        'quick': args.quick,
+        'config': {**cfg, 'batch': {str(k): v for k, v in cfg['batch'].items()}},
+        'machine': machine_info(),
+        'load_average': {'before': list(load_before), 'after': list(os.getloadavg())},
+        'wall_s': time.perf_counter() - started,
+        'checks': checks,
+        'figures': figures,
+        'all_pass': all(targeted),
+    }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=2) + '\n')
+
+    m = result['machine']
+    print(f'\n{m["cpu_model"]}, {m["cpu_count"]} CPU(s), numba {m["numba"]} '
+          f'({m["numba_threads"]} threads), numpy {m["numpy"]}, python {m["python"]}')
+    print(f'NumpyNtsosm vs TdeLaw: max |Δτ| = {checks["law"]["numpy_vs_tdelaw_max_abs_nm"]:.2g}'
+          f' N·m over {checks["law"]["steps"]} recorded samples')
+    print(format_table(figures))
+    print(f'\n{"all targets met" if result["all_pass"] else "SOME TARGETS MISSED"}; '
+          f'{result["wall_s"]:.1f} s; wrote {args.out}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
