@@ -388,3 +388,10 @@ def make_law(settings: LawSettings | dict | None = None, n_joints: int = 3,
     if overrides:
         settings = settings.replace(**overrides)
     return TdeLaw(settings, n_joints, batch)
+
+
+def warm_up(n_joints: int = 3) -> None:
+    """Compile (or load from numba's cache) the kernels now, not at the first real sample."""
+    law = make_law(n_joints=n_joints)
+    zeros = np.zeros(n_joints)
+    law.update(0.0, zeros + 0.1, zeros, zeros, zeros, zeros)

@@ -302,3 +302,9 @@ def _as3(value) -> np.ndarray:
     if array.shape != (N_JOINTS,):
         raise ValueError(f'expected {N_JOINTS} joint values, got shape {array.shape}')
     return array
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the RK4 kernel now, not at the first step."""
+    rk4_hold(ArmParameters().coefficients(), np.zeros(3), np.zeros(3), np.zeros(3), 0.0, 1e-3,
+             5e-4, 1.0)
