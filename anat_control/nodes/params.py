@@ -10,8 +10,10 @@ from __future__ import annotations
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
+from .runtime import ConfigurationError
 
-class ParameterError(ValueError):
+
+class ParameterError(ConfigurationError):
     """A parameter value the node refuses; the message names the parameter."""
 
 

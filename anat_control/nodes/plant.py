@@ -96,6 +96,10 @@ class PlantNode(Node):
         self.start_on_first_command = declare(
             self, 'start_on_first_command', True,
             'realtime: hold the arm still (brakes) until the first command arrives', **ro)
+        self.lockstep_subscribers = declare(
+            self, 'lockstep_subscribers', 1,
+            'lockstep: start once joint_states (and /clock, if > 1) has this many subscribers',
+            **ro)
         self.qos_reliability = declare(self, 'qos_reliability', 'reliable',
                                        'joint_states reliability: reliable or best_effort', **ro)
         values = dict(
@@ -252,7 +256,9 @@ class PlantNode(Node):
             return
         if self.states_published == 0:
             # Start once a controller listens and commands: a state sent earlier is lost.
-            if self._state_pub.get_subscription_count() > 0 and \
+            wanted = self.lockstep_subscribers
+            if self._state_pub.get_subscription_count() >= wanted and \
+                    (wanted < 2 or self._clock_pub.get_subscription_count() >= 1) and \
                     self.count_publishers('effort_controller/commands') > 0:
                 self._publish_lockstep()
             return

@@ -8,10 +8,18 @@ Every node's ``main`` is one line::
     if __name__ == '__main__':
         sys.exit(main())
 
-:func:`run` initialises rclpy, builds the node, spins it on a ``SingleThreadedExecutor``
-until SIGINT/SIGTERM (or ``rclpy.shutdown()``), then calls the node's optional ``close()``
-hook (flush files, log totals), destroys the node and shuts rclpy down. The hook also runs
-when a callback raised, so files get closed in every case but SIGKILL.
+:func:`run` initialises rclpy, builds the node, spins it until SIGINT/SIGTERM (or
+``rclpy.shutdown()``, or the node setting its ``done`` attribute), then calls the node's
+optional ``close()`` hook (flush files, log totals), destroys the node and shuts rclpy down.
+The hook also runs when a callback raised, so files get closed in every case but SIGKILL. After
+a signal the rclpy context is already shut down when ``close()`` runs: it can write files and
+log, but not publish (and the node's own logger adds a "Failed to publish log message to
+rosout" line; a child logger such as ``rclpy.logging.get_logger('plant.close')`` does not).
+
+The executor is rclpy's EventsExecutor (about half the latency and CPU of the
+SingleThreadedExecutor on these machines), driven by ``spin_once`` in a loop that checks
+``rclpy.ok()``: its ``spin()`` never returns after SIGINT here (shared/ros/NOTES.md).
+``ANAT_EXECUTOR=single`` selects the SingleThreadedExecutor instead.
 
 Why not ``rclpy.spin(node)``: with the rclpy signal handlers, SIGINT and SIGTERM end
 ``spin`` with ``rclpy.executors.ExternalShutdownException``, not ``KeyboardInterrupt``
@@ -25,6 +33,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 import contextlib
+import os
 import sys
 import traceback
 
@@ -34,6 +43,14 @@ from rclpy.node import Node
 
 EXIT_OK = 0
 EXIT_BAD_CONFIGURATION = 2
+
+
+def _executor():
+    if os.environ.get('ANAT_EXECUTOR', 'events') == 'single':
+        return SingleThreadedExecutor()
+    from rclpy.experimental import EventsExecutor
+
+    return EventsExecutor()
 
 
 class ConfigurationError(ValueError):
@@ -70,11 +87,12 @@ def run(node_factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
                 print(f'  ({type(exc).__name__} raised at {where.filename}:{where.lineno})',
                       file=sys.stderr, flush=True)
             return EXIT_BAD_CONFIGURATION
-        executor = SingleThreadedExecutor()
+        executor = _executor()
         executor.add_node(node)
         # SIGINT/SIGTERM: the normal way to stop a node.
         with contextlib.suppress(KeyboardInterrupt, ExternalShutdownException):
-            executor.spin()
+            while rclpy.ok() and not getattr(node, 'done', False):
+                executor.spin_once(timeout_sec=0.1)
         return EXIT_OK
     finally:
         try:

@@ -1,0 +1,220 @@
+"""bringup: plant, controller and recorder as separate processes, then the bag's analysis.
+
+There is no ``ros2 launch`` here, so this script does its job: it starts the recorder and
+the controller with ``config/anat.yaml``, waits until the recorder listens to the
+controller's topics, starts the plant (which stops itself after ``--duration`` s of plant
+time), shows progress, stops the others with SIGINT, and runs :mod:`anat_control.analyze`
+on the bag. A node that dies early stops the rest; the script then says which one died and
+exits with 1. Each node's output goes to ``OUT/logs/<node>.log``.
+"""
+from __future__ import annotations
+
+import argparse
+from datetime import datetime, timezone
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+
+from .laws import LAWS
+from .scenario import SCENARIOS
+
+NODES = ('recorder', 'controller', 'plant')
+CONTROLLER_TOPICS = ('/effort_controller/commands', '/anat_controller/reference',
+                     '/anat_controller/signals')
+
+
+def default_config() -> Path:
+    """config/anat.yaml: from the ament index when installed, else from the source tree."""
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        installed = Path(get_package_share_directory('anat_control')) / 'config' / 'anat.yaml'
+        if installed.is_file():
+            return installed
+    except Exception:  # not installed through colcon / ament: use the source tree
+        pass
+    return Path(__file__).resolve().parent.parent / 'config' / 'anat.yaml'
+
+
+class Bringup:
+    def __init__(self, args):
+        self.args = args
+        self.out = args.out
+        self.logs = self.out / 'logs'
+        self.bag = self.out / 'bag'
+        self.processes: dict[str, subprocess.Popen] = {}
+
+    def command(self, node: str) -> list[str]:
+        a = self.args
+        ros = ['--ros-args', '--params-file', str(a.config)]
+        if node == 'recorder':
+            ros += ['-p', f'output:={self.bag}']
+        elif node == 'controller':
+            ros += ['-p', f'law:={a.law}', '-p', f'profile_output:={self.logs}/profile.json']
+            if a.lockstep:  # a lockstep plant waits for answers: wall time means nothing
+                ros += ['-p', 'state_timeout_s:=0.0', '-p', 'state_qos:=reliable']
+        else:
+            ros += ['-p', f'rate_hz:={float(a.rate)}', '-p', f'duration_s:={float(a.duration)}',
+                    '-p', f'scenario:={a.scenario}', '-p', 'lockstep_subscribers:=2',
+                    '-p', f'clock:={"lockstep" if a.lockstep else "realtime"}']
+        return [sys.executable, '-m', f'anat_control.nodes.{node}', *ros]
+
+    def start(self, node: str):
+        log = open(self.logs / f'{node}.log', 'w')  # noqa: SIM115 (closed with the process)
+        self.processes[node] = subprocess.Popen(self.command(node), stdout=log,
+                                                stderr=subprocess.STDOUT)
+        log.close()
+
+    def died(self) -> str | None:
+        for node, process in self.processes.items():
+            code = process.poll()
+            if code is not None and not (node == 'plant' and code == 0):
+                return f'{node} exited with code {code} (see {self.logs / (node + ".log")})'
+        return None
+
+    def stop(self):
+        for node in ('plant', 'controller', 'recorder'):  # the recorder last: it sees all
+            process = self.processes.get(node)
+            if process is None or process.poll() is not None:
+                continue
+            process.send_signal(signal.SIGINT)
+            try:
+                process.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait()
+
+    def wait_for_recorder(self, watcher, timeout_s=30.0):
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            failure = self.died()
+            if failure:
+                raise RuntimeError(failure)
+            if all(watcher.recorder_listens(t) for t in CONTROLLER_TOPICS):
+                return
+            time.sleep(0.1)
+        raise RuntimeError(f'the recorder did not subscribe to {CONTROLLER_TOPICS} '
+                           f'within {timeout_s:g} s')
+
+    def run(self) -> int:
+        self.logs.mkdir(parents=True, exist_ok=True)
+        watcher = GraphWatcher()
+        try:
+            self.start('recorder')
+            self.start('controller')
+            self.wait_for_recorder(watcher)
+            self.start('plant')
+            mode = 'lockstep' if self.args.lockstep else 'real time'
+            print(f'[bringup] {self.args.law} on {self.args.scenario}, {mode}, '
+                  f'{self.args.rate:g} Hz, {self.args.duration:g} s -> {self.out}', flush=True)
+            started = time.monotonic()
+            last_print = 0.0
+            while self.processes['plant'].poll() is None:
+                failure = self.died()
+                if failure:
+                    raise RuntimeError(failure)
+                watcher.spin()
+                if time.monotonic() - last_print >= 1.0:
+                    last_print = time.monotonic()
+                    print(f'[bringup] {time.monotonic() - started:5.1f} s wall, plant time '
+                          f'{watcher.plant_time():5.2f} s, {watcher.answers} answers',
+                          flush=True)
+            failure = self.died()
+            if failure:
+                raise RuntimeError(failure)
+        except RuntimeError as error:
+            print(f'[bringup] stopping everything: {error}', file=sys.stderr)
+            self.stop()
+            return 1
+        except KeyboardInterrupt:
+            print('[bringup] interrupted: stopping the nodes', file=sys.stderr)
+            self.stop()
+            return 130
+        finally:
+            watcher.close()
+        self.stop()
+        print(f'[bringup] done: {watcher.answers} answers seen; analysing {self.bag}',
+              flush=True)
+        from .analyze import main as analyze
+
+        return analyze([str(self.bag), '--out', str(self.out / 'analysis'), '--law',
+                        self.args.law, '--config', str(self.args.config)])
+
+
+class GraphWatcher:
+    """A small rclpy node: who subscribes to what, and progress from the controller."""
+
+    def __init__(self):
+        import rclpy
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import JointState
+
+        self._rclpy = rclpy
+        self._context = rclpy.Context()
+        from rclpy.signals import SignalHandlerOptions
+
+        rclpy.init(context=self._context, args=[],
+                   signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node('bringup', context=self._context)
+        self.answers = 0
+        self._first_ns = self._last_ns = None
+        self.node.create_subscription(JointState, '/anat_controller/signals', self._on_signals,
+                                      QoSProfile(depth=10,
+                                                 reliability=ReliabilityPolicy.BEST_EFFORT))
+        from rclpy.executors import SingleThreadedExecutor
+
+        self._executor = SingleThreadedExecutor(context=self._context)
+        self._executor.add_node(self.node)
+
+    def _on_signals(self, msg):
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if self._first_ns is None:
+            self._first_ns = stamp
+        self._last_ns = stamp
+        self.answers += 1
+
+    def plant_time(self) -> float:
+        return 0.0 if self._first_ns is None else (self._last_ns - self._first_ns) * 1e-9
+
+    def recorder_listens(self, topic: str) -> bool:
+        self.spin()
+        return any(info.node_name == 'recorder'
+                   for info in self.node.get_subscriptions_info_by_topic(topic))
+
+    def spin(self, timeout_s=0.05):
+        self._executor.spin_once(timeout_sec=timeout_s)
+
+    def close(self):
+        self.node.destroy_node()
+        self._rclpy.try_shutdown(context=self._context)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog='bringup', description=__doc__.splitlines()[0])
+    stamp = datetime.now(timezone.utc).strftime('%Y%m%d-%H%M%S')
+    parser.add_argument('--duration', type=float, default=20.0, help='plant time (s)')
+    parser.add_argument('--lockstep', action='store_true',
+                        help='step plant and controller in lockstep (fast, repeatable)')
+    parser.add_argument('--law', choices=LAWS, default='ntsosm')
+    parser.add_argument('--rate', type=float, default=100.0, help='state rate (Hz)')
+    parser.add_argument('--scenario', choices=sorted(SCENARIOS), default='paper')
+    parser.add_argument('--out', type=Path, default=Path('out') / f'run-{stamp}')
+    parser.add_argument('--config', type=Path, default=None,
+                        help='parameters YAML (default: config/anat.yaml of the package)')
+    args = parser.parse_args(argv)
+    args.config = (args.config or default_config()).resolve()
+    if not args.config.is_file():
+        parser.error(f'--config: no such file {args.config}')
+    if not (args.duration > 0 and 1 <= args.rate <= 10000):
+        parser.error('--duration must be > 0 and --rate within [1, 10000] Hz')
+    if (args.out / 'bag').exists():
+        parser.error(f'{args.out / "bag"} exists: choose another --out (nothing is overwritten)')
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    return Bringup(args).run()
+
+
+if __name__ == '__main__':
+    sys.exit(main())
