@@ -1,0 +1,218 @@
+"""Bag speed: BagWriter write rate, read_bag (bulk) vs rosbags AnyReader read rate.
+
+Run by hand: ``python bench/bench_bag.py [--quick] [--count N] [--out bench/results/bag.json]``.
+
+Writes ``count`` JointState messages (3 joints, fixed names, 100 Hz log times, so chunks
+close every 0.5 s of log time as in a real recording) with :class:`BagWriter`, then reads
+them back with :func:`read_bag` (bulk decoder) and with rosbags' ``AnyReader`` +
+``deserialize`` into the same numpy arrays. Both reads are measured round-robin in the same
+rounds (a burst of load elsewhere on a shared VM hits both alike); figures are medians with
+p10/p90. The first ``read_bag`` in the process (cold: imports, type store, schema parsing)
+is reported separately. Target: read_bag >= 1e6 JointState/s.
+"""
+from __future__ import annotations
+
+import argparse
+from datetime import datetime, timezone
+import gc
+import json
+import os
+from pathlib import Path
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+
+from anat_control.bag_reader import read_bag
+from anat_control.bag_writer import BagWriter
+
+ROOT = Path(__file__).resolve().parent
+DEFAULT_OUT = ROOT / 'results' / 'bag.json'
+READ_TARGET = 1e6  # JointState messages per second, read + decode
+JOINT_STATE = 'sensor_msgs/msg/JointState'
+NAMES = ['joint_1', 'joint_2', 'joint_3']
+PERIOD_NS = 10_000_000
+T0_NS = 1_700_000_000 * 10**9
+
+
+def joint_state_messages(count: int) -> list[bytes]:
+    """CDR bytes of ``count`` JointState messages, made by rosbags (not timed)."""
+    store = get_typestore(Stores.ROS2_JAZZY)
+    types = store.types
+    messages = []
+    for i in range(count):
+        stamp = types['builtin_interfaces/msg/Time'](sec=i // 100, nanosec=(i % 100) * PERIOD_NS)
+        message = types[JOINT_STATE](
+            header=types['std_msgs/msg/Header'](stamp=stamp, frame_id=''),
+            name=NAMES,
+            position=np.array([i, i + 0.5, -i], dtype=float),
+            velocity=np.array([1.0, 2.0, 3.0]) * i,
+            effort=np.array([0.1, 0.2, 0.3]) + i,
+        )
+        messages.append(bytes(store.serialize_cdr(message, JOINT_STATE)))
+    return messages
+
+
+def write(path: Path, messages: list[bytes], compression: str = 'zstd') -> float:
+    if path.exists():
+        shutil.rmtree(path)
+    start = time.perf_counter()
+    with BagWriter(path, compression=compression) as bag:
+        bag.add_topic('/joint_states', JOINT_STATE, '')
+        for i, data in enumerate(messages):
+            bag.write('/joint_states', data, T0_NS + i * PERIOD_NS)
+    return time.perf_counter() - start
+
+
+def read_bulk(path: Path) -> tuple[float, np.ndarray]:
+    start = time.perf_counter()
+    states = read_bag(path)['/joint_states']
+    elapsed = time.perf_counter() - start
+    assert states.bulk_decoded
+    return elapsed, states['position']
+
+
+def read_rosbags(path: Path) -> tuple[float, np.ndarray]:
+    """What one would write with rosbags alone: deserialize each message, stack arrays."""
+    start = time.perf_counter()
+    stamps, position, velocity, effort = [], [], [], []
+    with AnyReader([path]) as reader:
+        for connection, _, raw in reader.messages():
+            message = reader.deserialize(raw, connection.msgtype)
+            stamps.append(message.header.stamp.sec * 1_000_000_000 + message.header.stamp.nanosec)
+            position.append(message.position)
+            velocity.append(message.velocity)
+            effort.append(message.effort)
+    arrays = (np.array(stamps, dtype=np.int64), np.array(position), np.array(velocity),
+              np.array(effort))
+    return time.perf_counter() - start, arrays[1]
+
+
+def figure(samples, count, unit='messages/s', target=None) -> dict:
+    rates = count / np.asarray(samples)
+    p10, median, p90 = (float(v) for v in np.percentile(rates, [10, 50, 90]))
+    result = {'unit': unit, 'median': median, 'p10': p10, 'p90': p90,
+              'seconds_median': float(np.median(samples)), 'samples': len(samples)}
+    if target is not None:
+        result['target'] = target
+        result['passed'] = bool(median >= target)
+    return result
+
+
+def machine() -> dict:
+    model = ''
+    try:
+        with open('/proc/cpuinfo') as f:
+            model = next((line.split(':', 1)[1].strip() for line in f
+                          if line.startswith('model name')), '')
+    except OSError:
+        pass
+    import mcap
+    import rosbags
+
+    return {'platform': platform.platform(), 'machine': platform.machine(), 'cpu_model': model,
+            'cpu_count': os.cpu_count(), 'python': platform.python_version(),
+            'numpy': np.__version__, 'mcap': getattr(mcap, '__version__', _version('mcap')),
+            'rosbags': getattr(rosbags, '__version__', _version('rosbags'))}
+
+
+def _version(package: str) -> str:
+    from importlib.metadata import version
+
+    return version(package)
+
+
+def git_commit() -> str:
+    try:
+        return subprocess.run(['git', 'rev-parse', 'HEAD'], cwd=ROOT, capture_output=True,
+                              text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return ''
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--quick', action='store_true', help='50k messages, fewer repeats')
+    parser.add_argument('--count', type=int, default=None, help='messages (default 200000)')
+    parser.add_argument('--out', type=Path, default=DEFAULT_OUT, help='JSON result file')
+    args = parser.parse_args(argv)
+    count = args.count or (50_000 if args.quick else 200_000)
+    write_repeats, read_rounds, bulk_per_round = (2, 2, 3) if args.quick else (3, 3, 5)
+
+    load_before = os.getloadavg()
+    print(f'serialising {count} JointState messages with rosbags (not timed) ...', flush=True)
+    messages = joint_state_messages(count)
+    work = Path(tempfile.mkdtemp(prefix='bench_bag_'))
+    try:
+        path = work / 'bag'
+        write_s = []
+        for _ in range(write_repeats):
+            gc.collect()
+            write_s.append(write(path, messages))
+        size = sum(f.stat().st_size for f in path.iterdir())
+        print(f'written: {size / count:.1f} bytes/message on disk', flush=True)
+
+        cold_s, bulk_position = read_bulk(path)
+        bulk_s, rosbags_s = [], []
+        for _ in range(read_rounds):
+            for _ in range(bulk_per_round):
+                gc.collect()
+                bulk_s.append(read_bulk(path)[0])
+            gc.collect()
+            elapsed, rosbags_position = read_rosbags(path)
+            rosbags_s.append(elapsed)
+        assert np.array_equal(bulk_position, rosbags_position), 'readers disagree'
+
+        per_compression = {}
+        for compression in ('none', 'lz4'):
+            other = work / f'bag_{compression}'
+            write(other, messages, compression)
+            samples = [read_bulk(other)[0] for _ in range(bulk_per_round)]
+            per_compression[compression] = figure(samples, count)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+    figures = {
+        'write_bag_writer': figure(write_s, count),
+        'read_bulk_first_call': figure([cold_s], count),
+        'read_bulk': figure(bulk_s, count, target=READ_TARGET),
+        'read_rosbags_anyreader': figure(rosbags_s, count),
+        'read_bulk_uncompressed': per_compression['none'],
+        'read_bulk_lz4': per_compression['lz4'],
+    }
+    ratio = figures['read_bulk']['median'] / figures['read_rosbags_anyreader']['median']
+    for name, f in figures.items():
+        extra = f'  (target {f["target"]:,.0f}: {"ok" if f["passed"] else "MISSED"})' \
+            if 'target' in f else ''
+        print(f'{name:<26} {f["median"]:>12,.0f} messages/s  '
+              f'[p10 {f["p10"]:,.0f}, p90 {f["p90"]:,.0f}]{extra}')
+    print(f'read_bag / rosbags AnyReader: {ratio:.1f}x')
+
+    result = {
+        'benchmark': 'bag',
+        'date': datetime.now(timezone.utc).isoformat(timespec='seconds'),
+        'git_commit': git_commit(),
+        'config': {'messages': count, 'message_type': JOINT_STATE, 'joints': len(NAMES),
+                   'log_rate_hz': 1e9 / PERIOD_NS, 'compression': 'zstd',
+                   'flush_interval_s': 0.5, 'write_repeats': write_repeats,
+                   'read_rounds': read_rounds, 'bulk_reads_per_round': bulk_per_round,
+                   'bytes_per_message_on_disk': size / count},
+        'machine': machine(),
+        'load_average': {'before': list(load_before), 'after': list(os.getloadavg())},
+        'figures': figures,
+        'read_speedup_vs_rosbags': ratio,
+    }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=2) + '\n')
+    print(f'wrote {args.out}')
+    return 0 if figures['read_bulk']['passed'] else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())
