@@ -98,12 +98,16 @@ def _step_row(kind, gains, scalars, state, clock, t, q, dq, q_d, dq_d, ddq_d, ou
             lam1, lam2, lam3 = gains[_G_LAM1, j], gains[_G_LAM2, j], gains[_G_LAM3, j]
             sigma = ed + lam1 * e + lam2 * g * e                          # eq. (4)
             big_e = g * (ed - beta * e - 2.0 * alpha * eed / rho * e)     # eq. (7)
-            sigma_dot = (sigma - state[_X_SIGMA, j]) / h if k > 0 else 0.0
-            s_var = sigma_dot + lam3 * sigma                              # eq. (9)
-            phi = state[_X_PHI, j] + h * _sign(s_var) if k > 0 else 0.0
             w = ddq_d[j] - lam1 * ed - lam2 * big_e - lam3 * sigma
             w0 = w if k == 0 else state[_X_W0, j]
             c = w0 if scalars[_S_LITERAL] > 0.0 else 0.0
+            if k > 0:
+                s_var = (sigma - state[_X_SIGMA, j]) / h + lam3 * sigma   # eq. (9)
+                phi = state[_X_PHI, j] + h * _sign(s_var)
+            else:
+                # σ̇_0 is not measured; report the designed S(0) = −c (NOTES), which is
+                # what eq. (20) bounds. sign(S_0) is never used: Φ_0 = 0.
+                s_var = -c
             v = w - c - gains[_G_K, j] * phi                              # ∫u, eq. (14)
         elif kind == 1:
             lam = gains[_G_SMC_LAM, j]
@@ -230,6 +234,10 @@ class LawSettings:
         unknown = sorted(set(values) - known)
         if unknown:
             raise ValueError(f'unknown law setting(s) {unknown}; known: {sorted(known)}')
+        limits = values.get('effort_limits')
+        if limits is None or isinstance(limits, list):  # JSON writes inf as null
+            values = {**values, 'effort_limits': math.inf if limits is None else
+                      [math.inf if v is None else v for v in limits]}
         return cls(**values)
 
     def to_dict(self) -> dict:
@@ -354,13 +362,13 @@ class TdeLaw:
             status = _step_row(self._kind, self._gains, self._scalars, self._state,
                                self._clock, float(t), q, dq, q_d, dq_d, ddq_d, self._out)
             if status != OK:
-                raise LawError(f'sample at t={t!r} refused: {_STATUS_TEXT[status]}')
+                raise LawError(f'sample at t={float(t):.9g} s refused: {_STATUS_TEXT[status]}')
             return self._out[0].copy()
         _step_batch(self._kind, self._gains, self._scalars, self._state, self._clock,
                     float(t), q, dq, q_d, dq_d, ddq_d, self._out, self._status)
         if np.any(self._status != OK):
             bad = np.flatnonzero(self._status != OK)
-            raise LawError(f'sample at t={t!r} refused for arm(s) {bad.tolist()}: '
+            raise LawError(f'sample at t={float(t):.9g} s refused for arm(s) {bad.tolist()}: '
                            f'{_STATUS_TEXT[int(self._status[bad[0]])]}')
         return self._out[:, 0].copy()
 

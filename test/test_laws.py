@@ -1,4 +1,5 @@
 """The discrete laws of NOTES.md, checked step by step by hand and in closed loop."""
+import json
 import math
 
 import numpy as np
@@ -28,7 +29,7 @@ def test_ntsosm_first_three_samples_by_hand():
         E = g * (dq - beta * q - 2 * alpha * (q * dq) / rho * q)
         W = 0.0 - lam1 * dq - lam2 * E - lam3 * sigma  # λ1 ε̇, not λ1 ε (the erratum)
         if k == 0:
-            S, phi = lam3 * sigma, 0.0
+            S, phi = 0.0, 0.0  # the designed S(0) = −c, c = 0 by default
             expected = m * W
         else:
             h = t - samples[k - 1][0]
@@ -61,13 +62,29 @@ def test_reaching_phase_follows_the_integration_constant_and_eq_20():
     scenario = get_scenario('paper', duration=15.0)
     literal = simulate(scenario, LawSettings(integration_constant='literal'))
     lit = metrics.compute(literal, switching_gain=[2.0] * 3)
-    for j in (0, 2):  # joint 2 needs ~20 s: its bound is 20.1 s
-        assert 0.6 * lit['reaching_bound_s'][j] < lit['reaching_time_s'][j] \
-            <= lit['reaching_bound_s'][j]
+    # K dominates the TDE error (δ small), so S reaches 0 close to |S(0)|/K ...
+    for j in (0, 2):
+        assert lit['reaching_time_s'][j] == pytest.approx(lit['reaching_bound_s'][j], rel=0.1)
+    # ... and joint 2's |S(0)|/K exceeds the run: no reaching within it
+    assert lit['reaching_bound_s'][1] > 15.0 and lit['reaching_time_s'][1] is None
     assert lit['rms_after'][1] > 0.05  # still reaching: poor tracking, as NOTES warns
     default = metrics.compute(simulate(scenario, LawSettings()), switching_gain=[2.0] * 3)
-    assert max(default['reaching_time_s']) <= 0.1
+    assert default['s0'] == [0.0, 0.0, 0.0] and max(default['reaching_time_s']) == 0.0
     assert max(default['rms_after']) < 1e-3
+
+
+def test_literal_s0_is_minus_w0():
+    law = make_law(integration_constant='literal')
+    q = np.array([0.15, -0.1, 0.1])
+    law.update(0.0, q, np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3))
+    np.testing.assert_array_equal(law.signals['S'], -law._state[7])  # row 7: W_0
+
+
+def test_settings_survive_a_json_round_trip():
+    settings = LawSettings(effort_limits=[10.0, math.inf, 5.0], lambda1=[4.0, 5.0, 6.0])
+    text = json.dumps(settings.to_dict()).replace('Infinity', 'null')  # as metrics.json
+    assert LawSettings.from_dict(json.loads(text)).arrays(3)[0].tolist() == \
+        settings.arrays(3)[0].tolist()
 
 
 def test_sliding_mode_is_kept_once_reached():
