@@ -58,7 +58,7 @@ class Bringup:
                 ros += ['-p', 'state_timeout_s:=0.0', '-p', 'state_qos:=reliable']
         else:
             ros += ['-p', f'rate_hz:={float(a.rate)}', '-p', f'duration_s:={float(a.duration)}',
-                    '-p', f'scenario:={a.scenario}', '-p', 'lockstep_subscribers:=2',
+                    '-p', f'scenario:={a.scenario}', '-p', 'start_subscribers:=2',
                     '-p', f'clock:={"lockstep" if a.lockstep else "realtime"}']
         return [sys.executable, '-m', f'anat_control.nodes.{node}', *ros]
 

@@ -12,7 +12,7 @@ plant:
     duration_s: 0.0            # stop after this much plant time; 0 = until stopped
     start_on_first_command: true
     qos_reliability: reliable
-    lockstep_subscribers: 1    # lockstep starts once joint_states has this many subscribers
+    start_subscribers: 1       # publish nothing until joint_states has this many subscribers
     disturbance_scale: 1.0     # eq. (31)
     payload_mass: 0.0
     viscous_friction: [0.0, 0.0, 0.0]

@@ -96,10 +96,10 @@ class PlantNode(Node):
         self.start_on_first_command = declare(
             self, 'start_on_first_command', True,
             'realtime: hold the arm still (brakes) until the first command arrives', **ro)
-        self.lockstep_subscribers = declare(
-            self, 'lockstep_subscribers', 1,
-            'lockstep: start once joint_states (and /clock, if > 1) has this many subscribers',
-            **ro)
+        self.start_subscribers = declare(
+            self, 'start_subscribers', 1,
+            'publish nothing until joint_states has this many subscribers (in lockstep, '
+            'and /clock one if > 1), so that a recorder misses no state', **ro)
         self.qos_reliability = declare(self, 'qos_reliability', 'reliable',
                                        'joint_states reliability: reliable or best_effort', **ro)
         values = dict(
@@ -210,7 +210,15 @@ class PlantNode(Node):
             self.plant.advance(self._command, dt)
             self._integrated_ns = now_ns
 
+    def _listened_to(self) -> bool:
+        wanted = self.start_subscribers
+        return self._state_pub.get_subscription_count() >= wanted and (
+            wanted < 2 or self.clock_mode != 'lockstep'
+            or self._clock_pub.get_subscription_count() >= 1)
+
     def _on_tick(self):
+        if self.states_published == 0 and not self._listened_to():
+            return
         now_ns = self.get_clock().now().nanoseconds
         if self._integrated_ns is None and not self.start_on_first_command:
             self._integrated_ns = now_ns
@@ -256,10 +264,7 @@ class PlantNode(Node):
             return
         if self.states_published == 0:
             # Start once a controller listens and commands: a state sent earlier is lost.
-            wanted = self.lockstep_subscribers
-            if self._state_pub.get_subscription_count() >= wanted and \
-                    (wanted < 2 or self._clock_pub.get_subscription_count() >= 1) and \
-                    self.count_publishers('effort_controller/commands') > 0:
+            if self._listened_to() and self.count_publishers('effort_controller/commands') > 0:
                 self._publish_lockstep()
             return
         if not self._waiting:
