@@ -6,6 +6,7 @@ each message and says clearly what is wrong with one it cannot use.
 """
 from __future__ import annotations
 
+import array
 import math
 
 import numpy as np
@@ -62,10 +63,17 @@ class JointMap:
             raise JointStateError(f'{n} names but {len(position)} positions and '
                                   f'{len(velocity)} velocities (both are required)')
         index = self.indices(names)
-        q = np.asarray(position, dtype=float)[index]
-        dq = np.asarray(velocity, dtype=float)[index]
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq))):
+        q = _as_array(position)[index]
+        dq = _as_array(velocity)[index]
+        if not (np.isfinite(q).all() and np.isfinite(dq).all()):
             bad = [self.joints[i] for i in range(len(index))
                    if not (math.isfinite(q[i]) and math.isfinite(dq[i]))]
             raise JointStateError(f'non-finite position or velocity for {bad}')
         return q, dq
+
+
+def _as_array(values) -> np.ndarray:
+    """float64 view of a message's array.array field (no copy), or a converted sequence."""
+    if isinstance(values, array.array) and values.typecode == 'd':
+        return np.frombuffer(values, dtype=np.float64) if len(values) else np.empty(0)
+    return np.asarray(values, dtype=float)
