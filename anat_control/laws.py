@@ -18,11 +18,13 @@ the very same arithmetic.
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict, dataclass, replace
 import math
 
 import numba
 import numpy as np
+
+from .settings import check_known_keys
 
 LAWS = ('ntsosm', 'smc', 'tdc')
 ACCEL_ESTIMATES = ('velocity', 'eq17', 'eq16')
@@ -230,10 +232,7 @@ class LawSettings:
 
     @classmethod
     def from_dict(cls, values: dict) -> LawSettings:
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ValueError(f'unknown law setting(s) {unknown}; known: {sorted(known)}')
+        check_known_keys(cls, values, 'law setting')
         limits = values.get('effort_limits')
         if limits is None or isinstance(limits, list):  # JSON writes inf as null
             values = {**values, 'effort_limits': math.inf if limits is None else

@@ -14,11 +14,13 @@ simulated second per plant (RK4 at 0.5 ms) and plain numpy costs microseconds pe
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 import math
 
 import numba
 import numpy as np
+
+from .settings import check_known_keys
 
 N_JOINTS = 3
 JOINT_NAMES = ('joint1', 'joint2', 'joint3')
@@ -82,10 +84,7 @@ class ArmParameters:
     @classmethod
     def from_dict(cls, values: dict) -> ArmParameters:
         """Build from a mapping (e.g. YAML); unknown keys are refused by name."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ValueError(f'unknown arm parameter(s) {unknown}; known: {sorted(known)}')
+        check_known_keys(cls, values, 'arm parameter')
         return cls(**values)
 
     def to_dict(self) -> dict:

@@ -7,10 +7,11 @@ L = 0.01 s exactly is fragile).
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field, replace
 import math
 
 from .model import ArmParameters
+from .settings import check_known_keys
 
 PAPER_Q0 = (0.15, -0.1, 0.1)
 
@@ -86,10 +87,7 @@ class Scenario:
 
     @classmethod
     def from_dict(cls, values: dict) -> Scenario:
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ValueError(f'unknown scenario setting(s) {unknown}; known: {sorted(known)}')
+        check_known_keys(cls, values, 'scenario setting')
         return cls(**values)
 
 
