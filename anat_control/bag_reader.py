@@ -116,6 +116,9 @@ class TopicData:
         The channel's ``offered_qos_profiles`` metadata (YAML text).
     decode_error : str or None
         Why ``fields`` is empty although there are messages (unknown type, bad CDR).
+    dropped : int
+        Messages that rosbags could not deserialise either (corrupt data): left out of
+        ``count`` and of every array.
     """
 
     topic: str
@@ -129,6 +132,7 @@ class TopicData:
     bulk_decoded: bool = False
     offered_qos_profiles: str = ''
     decode_error: str | None = None
+    dropped: int = 0
 
     def __getitem__(self, name: str) -> np.ndarray:
         try:
@@ -507,7 +511,7 @@ def _scan_file(path: Path, file_index: int, segments: _Segments) -> _FileScan:
                 (pairs_length,) = _U32(data, body + 2)
                 index_segment.append(indexed_segment)
                 index_start.append(body + 6)
-                index_count.append(min(pairs_length, length - 6) // 16)
+                index_count.append(max(0, min(pairs_length, length - 6)) // 16)
         else:
             indexed_segment = None
             if opcode == _OP_MESSAGE:
@@ -789,6 +793,10 @@ def _decode_topics(located: _Located, scans, wanted, bulk, warnings) -> dict[str
             key, type_name, channel, rows, located, store,
             bulk=bulk, decode=wanted is None or key in wanted,
         )
+        if result[key].dropped:
+            warnings.append(f'{key}: {result[key].dropped} corrupt messages left out')
+        if result[key].decode_error:
+            warnings.append(f'{key}: {result[key].decode_error}')
     return result
 
 
@@ -825,9 +833,16 @@ def _decode_topic(name, type_name, channel, rows, located: _Located, store, *, b
         return data
     data_offsets = located.offsets[rows] + _MESSAGE_HEADER
     lengths = located.data_length[rows]
-    if bulk and _decode_bulk(data, store, located.u8, data_offsets, lengths):
-        return data
-    _decode_each(data, store, located.buffer, data_offsets, lengths)
+    try:
+        if bulk and _decode_bulk(data, store, located.u8, data_offsets, lengths):
+            return data
+        _decode_each(data, store, located.buffer, data_offsets, lengths)
+    except (KeyError, TypeError, ValueError, struct.error) as exc:
+        # A type definition that does not hold together (a corrupt or partial schema in the
+        # bag): this topic cannot be decoded, the others can.
+        data.fields, data.messages, data.first_message = {}, None, None
+        data.bulk_decoded = False
+        data.decode_error = f'cannot decode {type_name!r}: {type(exc).__name__}: {exc}'
     return data
 
 
@@ -1021,14 +1036,24 @@ def _flatten(store, type_name, message, prefix, out: dict, times: list, dtypes=N
 
 
 def _decode_each(data: TopicData, store, buffer, data_offsets, lengths) -> None:
+    from rosbags.serde import SerdeError
+
     view = memoryview(buffer)
-    try:
-        messages = [
-            store.deserialize_cdr(view[start:start + size], data.type_name)
-            for start, size in zip(data_offsets.tolist(), lengths.tolist(), strict=True)
-        ]
-    except Exception as exc:  # one bad message: report it rather than guess alignment
-        data.decode_error = f'could not deserialise a message: {exc}'
+    messages, kept = [], []
+    for row, (start, size) in enumerate(
+            zip(data_offsets.tolist(), lengths.tolist(), strict=True)):
+        try:
+            messages.append(store.deserialize_cdr(view[start:start + size], data.type_name))
+        except SerdeError:  # a corrupt message: drop it, keep the topic
+            continue
+        kept.append(row)
+    if len(kept) < data.count:
+        data.dropped = data.count - len(kept)
+        data.count = len(kept)
+        data.log_time_ns = data.log_time_ns[kept]
+        data.publish_time_ns = data.publish_time_ns[kept]
+    if not messages:
+        data.decode_error = 'no message could be deserialised'
         return
     flats = []
     times: list = []

@@ -418,3 +418,26 @@ def test_corrupt_chunk_is_skipped_with_a_warning_when_verifying_crcs(tmp_path):
     states = contents['/joint_states']
     assert 0 < states.count < 200 and states.bulk_decoded
     np.testing.assert_array_equal(states['position'][:, 0], np.arange(200 - states.count, 200))
+
+
+@pytest.mark.parametrize('compression', ['none', 'zstd'])
+def test_corrupt_bytes_never_crash_the_reader(tmp_path, compression):
+    """Random byte flips and cuts: a result with warnings, or BagFormatError, nothing else."""
+    data = mcap_file(write_bag(tmp_path / 'bag', 100, compression=compression,
+                               flush_interval_s=0.1)).read_bytes()
+    rng = np.random.default_rng(7)
+    damaged = tmp_path / 'damaged.mcap'
+    for trial in range(150):
+        corrupt = bytearray(data)
+        for _ in range(int(rng.integers(1, 6))):
+            corrupt[int(rng.integers(8, len(corrupt)))] = int(rng.integers(0, 256))
+        if trial % 3 == 0:
+            corrupt = corrupt[:int(rng.integers(8, len(corrupt)))]
+        damaged.write_bytes(bytes(corrupt))
+        try:
+            contents = read_bag(damaged, verify_crc=bool(trial % 2))
+        except BagFormatError:
+            continue
+        for topic in contents.topics.values():
+            for values in topic.fields.values():
+                assert len(values) == topic.count == len(topic.log_time_ns)
