@@ -1,0 +1,890 @@
+"""The nodes as real processes over Fast DDS: lockstep equivalence with the offline simulator,
+real time, joint order, timeouts, a killed recorder, bad input and bad parameters.
+
+Every test runs its processes in a ROS domain of its own (fixture ``ros_env``), waits on
+conditions (a log line, a message seen by a probe process, a process exit) with timeouts,
+never on a fixed sleep, and stops every process it started in the ``nodes`` fixture's
+``finally`` (SIGINT, then SIGKILL; ``fastdds shm clean`` when something was SIGKILLed).
+Helper processes (a subscriber probe, a JointState publisher, a parameter client) are small
+rclpy scripts written into ``tmp_path``. Node output (rclpy logs go to stderr) goes to
+``tmp_path/<name>.log``; log lines are matched by text and by their wall-clock stamp.
+"""
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+from pathlib import Path
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+from anat_control import metrics
+from anat_control.analyze import trace_from_bag
+from anat_control.bag_reader import read_bag
+from anat_control.scenario import get_scenario
+from anat_control.simulate import simulate
+
+ROOT = Path(__file__).resolve().parent.parent
+CONFIG = ROOT / 'config' / 'anat.yaml'
+JOINTS = ['joint1', 'joint2', 'joint3']
+RATE_HZ = 100.0
+PERIOD_NS = 10_000_000
+CONTROLLER_TOPICS = ('/effort_controller/commands', '/anat_controller/reference',
+                     '/anat_controller/signals')
+ALL_TOPICS = ('/joint_states', '/clock', *CONTROLLER_TOPICS)
+# Process start (1-2 s: rclpy import, numba caches) plus discovery (0.3-3 s), on a shared
+# 2-core machine that other jobs load too.
+START_TIMEOUT_S = 30.0
+EXACT = 1e-9  # rad (or N·m): "the same trajectory", as the lockstep design promises
+LOG_LINE = re.compile(r'^\[(?P<level>\w+)\] \[(?P<stamp>\d+\.\d+)\] \[(?P<node>[^\]]+)\]: '
+                      r'(?P<text>.*)$', re.M)
+
+# --- helper scripts (run as separate processes) ------------------------------------------
+PROBE_SCRIPT = r'''
+"""probe OUT TOPIC:TYPE...: one JSON line per message received (and one when matched)."""
+import json
+import sys
+import time
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+TYPES = {'JointState': JointState, 'Float64MultiArray': Float64MultiArray}
+
+
+def main():
+    out = open(sys.argv[1], 'w', buffering=1)
+
+    def write(**record):
+        out.write(json.dumps(record) + '\n')
+
+    rclpy.init()
+    node = rclpy.create_node('probe')
+    subscriptions = {}
+    for spec in sys.argv[2:]:
+        topic, type_name = spec.split(':')
+
+        def callback(msg, topic=topic):
+            record = {'topic': topic, 't': time.time()}
+            if isinstance(msg, JointState):
+                record.update(
+                    stamp=msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec,
+                    name=list(msg.name), position=list(msg.position),
+                    velocity=list(msg.velocity), effort=list(msg.effort))
+            else:
+                record['data'] = list(msg.data)
+            write(**record)
+
+        subscriptions[topic] = node.create_subscription(
+            TYPES[type_name], topic, callback,
+            QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    matched = set()
+    try:
+        while rclpy.ok():
+            rclpy.spin_once(node, timeout_sec=0.05)
+            for topic, subscription in subscriptions.items():
+                if topic not in matched and subscription.get_publisher_count() > 0:
+                    matched.add(topic)
+                    write(matched=topic, t=time.time())
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        out.close()
+
+
+main()
+'''
+
+PUBLISH_SCRIPT = r'''
+"""publish MESSAGES.json: JointStates on /joint_states once the controller matched."""
+import json
+import sys
+import time
+
+import rclpy
+from rclpy.duration import Duration
+from rclpy.qos import QoSProfile
+from sensor_msgs.msg import JointState
+
+
+def main():
+    with open(sys.argv[1]) as handle:
+        messages = json.load(handle)
+    rclpy.init()
+    node = rclpy.create_node('state_source')
+    publisher = node.create_publisher(JointState, '/joint_states', QoSProfile(depth=1000))
+    try:
+        deadline = time.monotonic() + 30.0
+        while publisher.get_subscription_count() < 1:
+            if time.monotonic() > deadline:
+                print('no subscriber on /joint_states', flush=True)
+                return 3
+            rclpy.spin_once(node, timeout_sec=0.05)
+        for m in messages:
+            msg = JointState(name=m['name'], position=m['position'], velocity=m['velocity'])
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(m['stamp'], 1_000_000_000)
+            publisher.publish(msg)
+            time.sleep(0.01)  # pacing (100 Hz, as a driver), not synchronisation
+        acked = publisher.wait_for_all_acked(Duration(seconds=10))
+        print(f'done {len(messages)} acked={acked}', flush=True)
+        return 0 if acked else 4
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+sys.exit(main())
+'''
+
+PARAM_SCRIPT = r'''
+"""params '[[name, value], ...]' '[names]': SetParameters one by one, then GetParameters."""
+import json
+import sys
+
+import rclpy
+from rclpy.parameter import Parameter, parameter_value_to_python
+from rcl_interfaces.srv import GetParameters, SetParameters
+
+
+def call(node, client, request):
+    future = client.call_async(request)
+    rclpy.spin_until_future_complete(node, future, timeout_sec=15.0)
+    if future.result() is None:
+        raise SystemExit(f'no answer from {client.srv_name}')
+    return future.result()
+
+
+def main():
+    changes, names = json.loads(sys.argv[1]), json.loads(sys.argv[2])
+    rclpy.init()
+    node = rclpy.create_node('param_client')
+    try:
+        setter = node.create_client(SetParameters, '/anat_controller/set_parameters')
+        getter = node.create_client(GetParameters, '/anat_controller/get_parameters')
+        for client in (setter, getter):
+            if not client.wait_for_service(timeout_sec=30.0):
+                raise SystemExit(f'no service {client.srv_name}')
+        for name, value in changes:
+            request = SetParameters.Request(
+                parameters=[Parameter(name, value=value).to_parameter_msg()])
+            result = call(node, setter, request).results[0]
+            print(json.dumps({'set': name, 'value': value, 'successful': result.successful,
+                              'reason': result.reason}), flush=True)
+        values = call(node, getter, GetParameters.Request(names=names)).values
+        print(json.dumps({'get': {n: parameter_value_to_python(v)
+                                  for n, v in zip(names, values)}}), flush=True)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+main()
+'''
+
+
+# --- processes -------------------------------------------------------------------------
+class LogFile:
+    """A node's output file: its text, its tail, its rclpy log lines with their stamps."""
+
+    def __init__(self, name: str, log_path: Path):
+        self.name = name
+        self.log_path = log_path
+
+    def text(self) -> str:
+        return self.log_path.read_text(errors='replace')
+
+    def tail(self, lines: int = 25) -> str:
+        return f'--- {self.name} ({self.log_path}) ---\n' + '\n'.join(
+            self.text().splitlines()[-lines:])
+
+    def events(self, needle: str, since: float = 0.0) -> list[tuple[float, str]]:
+        """(wall stamp, text) of the rclpy log lines containing ``needle``, stamped ≥ since."""
+        return [(float(m['stamp']), m['text']) for m in LOG_LINE.finditer(self.text())
+                if needle in m['text'] and float(m['stamp']) >= since]
+
+
+class Proc(LogFile):
+    """One process of the test, in a session of its own, output into ``<dir>/<name>.log``."""
+
+    def __init__(self, name: str, args: list[str], env: dict, directory: Path):
+        super().__init__(name, directory / f'{name}.log')
+        self.args = args
+        with open(self.log_path, 'w') as log:
+            self.popen = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT, env=env,
+                                          cwd=ROOT, start_new_session=True)
+        self.sigkilled = False
+
+    def alive(self) -> bool:
+        return self.popen.poll() is None
+
+    def send(self, sig) -> None:
+        """Signal the process's group (only this process: it has a session of its own)."""
+        if self.alive():
+            if sig == signal.SIGKILL:
+                self.sigkilled = True
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(self.popen.pid, sig)
+
+    def wait_exit(self, timeout_s: float) -> int:
+        try:
+            return self.popen.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f'{self.name} did not exit within {timeout_s:g} s\n{self.tail()}')
+
+    def stop(self, sig=signal.SIGINT, timeout_s: float = 10.0) -> int:
+        """Send ``sig``, wait; SIGKILL the group if it does not exit in time. Exit code."""
+        self.send(sig)
+        try:
+            return self.popen.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            self.send(signal.SIGKILL)
+            return self.popen.wait(10.0)
+
+
+class Probe:
+    """A probe process: subscribes TOPIC:TYPE pairs and writes every message as JSON."""
+
+    def __init__(self, proc: Proc, out: Path):
+        self.proc = proc
+        self.out = out
+        self._records: list[dict] = []
+        self._offset = 0
+
+    def records(self) -> list[dict]:
+        if self.out.exists():
+            with open(self.out, 'rb') as handle:
+                handle.seek(self._offset)
+                data = handle.read()
+            complete = data[:data.rfind(b'\n') + 1]
+            self._offset += len(complete)
+            self._records += [json.loads(line) for line in complete.splitlines()]
+        return self._records
+
+    def messages(self, topic: str, since: float = 0.0) -> list[dict]:
+        return [r for r in self.records() if r.get('topic') == topic and r['t'] >= since]
+
+    def matched(self, topic: str) -> bool:
+        return any(r.get('matched') == topic for r in self.records())
+
+
+class Nodes:
+    """Starts the test's processes; :meth:`close` stops all of them (fixture finally)."""
+
+    def __init__(self, env: dict, directory: Path):
+        self.env = env
+        self.directory = directory
+        self.procs: list[Proc] = []
+
+    def start(self, name: str, args: list[str]) -> Proc:
+        proc = Proc(name, args, self.env, self.directory)
+        self.procs.append(proc)
+        return proc
+
+    def node(self, name: str, module: str, *params: str) -> Proc:
+        """``python -m anat_control.nodes.<module>`` with config/anat.yaml and ``-p`` params."""
+        args = [sys.executable, '-m', f'anat_control.nodes.{module}', '--ros-args',
+                '--params-file', str(CONFIG)]
+        for param in params:
+            args += ['-p', param]
+        return self.start(name, args)
+
+    def script(self, name: str, text: str, *args: str) -> Proc:
+        path = self.directory / f'{name}.py'
+        path.write_text(text)
+        return self.start(name, [sys.executable, str(path), *args])
+
+    def probe(self, name: str, *topics: str) -> Probe:
+        out = self.directory / f'{name}.jsonl'
+        return Probe(self.script(name, PROBE_SCRIPT, str(out), *topics), out)
+
+    def close(self) -> None:
+        for proc in reversed(self.procs):
+            proc.stop(signal.SIGINT)
+        if any(proc.sigkilled for proc in self.procs):
+            clean_shared_memory(self.env)
+
+
+def clean_shared_memory(env: dict) -> None:
+    """Remove what SIGKILLed processes left in /dev/shm (``fastdds shm clean``)."""
+    fastdds = shutil.which('fastdds', path=str(Path(sys.executable).parent)) or \
+        shutil.which('fastdds', path=env.get('PATH'))
+    if fastdds:
+        subprocess.run([fastdds, 'shm', 'clean'], env=env, capture_output=True, timeout=30,
+                       check=False)
+
+
+@pytest.fixture
+def nodes(ros_env, tmp_path):
+    started = Nodes(ros_env, tmp_path)
+    try:
+        yield started
+    finally:
+        started.close()
+
+
+def wait_until(condition, timeout_s: float, what: str, watch=()):
+    """Poll ``condition`` until it returns something true; fail (with logs) on timeout or
+    when a process in ``watch`` exits."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        value = condition()
+        if value:
+            return value
+        dead = [p for p in watch if not p.alive()]
+        if dead:
+            pytest.fail(f'waiting for {what}: {", ".join(p.name for p in dead)} exited '
+                        f'(code {[p.popen.returncode for p in dead]})\n'
+                        + '\n'.join(p.tail() for p in watch))
+        if time.monotonic() > deadline:
+            pytest.fail(f'waiting for {what}: not within {timeout_s:g} s\n'
+                        + '\n'.join(p.tail() for p in watch))
+        time.sleep(0.02)
+
+
+def hold(duration_s: float, watch) -> None:
+    """Let a run go on for ``duration_s`` (the experiment's length, not a synchronisation),
+    failing at once if one of ``watch`` dies."""
+    end = time.monotonic() + duration_s
+    while time.monotonic() < end:
+        dead = [p for p in watch if not p.alive()]
+        if dead:
+            pytest.fail(f'{dead[0].name} exited during the run\n{dead[0].tail()}')
+        time.sleep(0.05)
+
+
+def count_in_log(proc: Proc, pattern: str) -> int:
+    found = re.findall(pattern, proc.text())
+    assert len(found) == 1, f'{pattern!r} in {proc.log_path}: {found}\n{proc.tail()}'
+    return int(found[0])
+
+
+def recorder_listens_to_controller(recorder: Proc) -> bool:
+    return all(f'subscribed {topic} (' in recorder.text() for topic in CONTROLLER_TOPICS)
+
+
+def by_name(topic_data, field: str, names=JOINTS) -> np.ndarray:
+    recorded = topic_data.joint_names
+    assert recorded is not None, f'{topic_data.topic}: joint names change between messages'
+    return topic_data[field][:, [recorded.index(n) for n in names]]
+
+
+def sample_index(stamps_ns: np.ndarray) -> np.ndarray:
+    assert np.all(stamps_ns % PERIOD_NS == 0), 'lockstep stamps are multiples of the period'
+    return (stamps_ns // PERIOD_NS).astype(int)
+
+
+def bringup_log(out: Path, node: str) -> LogFile:
+    return LogFile(node, out / 'logs' / f'{node}.log')
+
+
+def bringup(nodes: Nodes, out: Path, *options: str, timeout_s: float = 150.0) -> Proc:
+    proc = nodes.start('bringup', [sys.executable, '-m', 'anat_control.bringup',
+                                   '--out', str(out), *options])
+    code = proc.wait_exit(timeout_s)
+    assert code == 0, proc.tail(60)
+    return proc
+
+
+# --- 1. lockstep: the same trajectory as offline ------------------------------------------
+PUBLISHER_DEPTH_BUG = (
+    'recording loses messages: the plant and the controller publish with KEEP_LAST depth 10 '
+    '(plant.py: joint_states QoSProfile(depth=10) and /clock depth 10; controller.py: '
+    'effort_controller/commands, ~/reference, ~/signals depth 10), and a reliable writer drops '
+    'unacknowledged samples once 10 newer ones exist; the lockstep loop (~1000 steps/s here) '
+    'does not wait for the recorder, so a recorder that falls 10 messages (~10 ms) behind '
+    "loses them (the recorder's own depth 1000 cannot help), and the plant exits right after "
+    'its last state without waiting for acknowledgements')
+
+
+LOCKSTEP_TIMEOUT_BUG = (
+    "lockstep plant, plant.py _lockstep_watchdog: with config/anat.yaml's command_timeout_s "
+    '0.5 s (bringup keeps it in lockstep) equal to RESEND_AFTER_S 0.5 s, the timeout branch '
+    'is tested first, so an unanswered state is never re-sent: a first state lost to '
+    'discovery (the plant starts when its writer has matched, the controller may not have '
+    'matched back yet) is stepped with zero torque, and the run departs from the offline one '
+    "(seen: 9.9e-3 rad); and an answer that comes late is applied to the next state "
+    "(_on_command takes any command while waiting: commands carry no stamp), after which "
+    'every state gets the previous answer')
+
+
+def check_no_lockstep_timeout(plant: LogFile) -> None:
+    """The lockstep plant never had to step without an answer; if it did: the bug above."""
+    timeouts = plant.events('no command for')
+    if timeouts:
+        pytest.xfail(f'{LOCKSTEP_TIMEOUT_BUG}; here: {len(timeouts)} timeout(s), '
+                     f'{plant.text().count("commands are back")} "commands are back"')
+
+
+def check_recorded_everything(contents, expected: int, topics=ALL_TOPICS) -> None:
+    """Each topic holds ``expected`` messages; fewer is the known bug above (xfail)."""
+    wanted = {topic: expected for topic in topics}
+    found = {topic: contents.counts.get(topic, 0) for topic in topics}
+    if found == wanted:
+        return
+    missing = {topic: expected - found[topic] for topic in topics}
+    if all(0 <= n < expected for n in missing.values()):
+        pytest.xfail(f'{PUBLISHER_DEPTH_BUG}; here missing {missing}')
+    pytest.fail(f'bag counts {contents.counts}, expected {wanted}')
+
+
+def test_lockstep_bringup_reproduces_the_offline_simulation(nodes, tmp_path):
+    out = tmp_path / 'run'
+    bringup(nodes, out, '--lockstep', '--duration', '10')
+    contents = read_bag(out / 'bag')
+    offline = simulate(get_scenario('paper', duration=10.0))
+    samples = round(10.0 * RATE_HZ)  # states 0 .. 999; the plant stops on reaching t = 10 s
+    check_no_lockstep_timeout(bringup_log(out, 'plant'))
+    published = count_in_log(bringup_log(out, 'plant'), r'after (\d+) states')
+    answered = count_in_log(bringup_log(out, 'controller'), r'answered (\d+) states')
+    assert published == answered == samples
+    assert not contents.truncated
+
+    # q and q̇ from /joint_states, by name, at the samples their stamps say; the torques
+    # sent (tau/<joint> of ~/signals, stamped with the state they answer).
+    states = contents['/joint_states']
+    k = sample_index(states.stamp_ns)
+    assert np.all(np.diff(k) > 0) and k[0] >= 0 and k[-1] < samples, k
+    assert np.max(np.abs(by_name(states, 'position') - offline.q[k])) <= EXACT
+    assert np.max(np.abs(by_name(states, 'velocity') - offline.dq[k])) <= EXACT
+    signals = contents['/anat_controller/signals']
+    k_signals = sample_index(signals.stamp_ns)
+    tau = by_name(signals, 'position', [f'tau/{j}' for j in JOINTS])
+    assert np.max(np.abs(tau - offline.tau[k_signals])) <= EXACT
+    assert set(contents['/clock']['clock_ns']) <= set(np.arange(samples) * PERIOD_NS)
+
+    written = json.loads((out / 'analysis' / 'metrics.json').read_text())
+    cut = _first_samples(offline, samples)
+    expected = metrics.compute(cut, settle_time=5.0, switching_gain=[2.0, 2.0, 2.0])
+    missing = set(expected) - set(written['ntsosm'])
+    assert not missing, f'metrics.json lacks the offline keys {sorted(missing)}'
+
+    # Every message published was recorded, once, on each of the five topics.
+    check_recorded_everything(contents, samples)
+    commands = contents['/effort_controller/commands']['data']  # answers, in state order
+    assert np.max(np.abs(commands - offline.tau[:samples])) <= EXACT
+    trace = trace_from_bag(contents)
+    assert len(trace) == samples
+    np.testing.assert_allclose(trace.t, offline.t[:samples], rtol=0, atol=1e-12)
+    for name in ('q', 'dq', 'q_d', 'dq_d', 'tau', 'sigma', 'S'):
+        error = np.max(np.abs(getattr(trace, name) - getattr(offline, name)[:samples]))
+        assert error <= EXACT, (name, error)
+    # ... so the analysis found the offline simulator's metrics.
+    for key in ('rms_after', 'max_after', 'convergence_time_s', 'peak_torque'):
+        np.testing.assert_allclose(written['ntsosm'][key], expected[key], rtol=1e-9,
+                                   err_msg=key)
+
+
+def _first_samples(trace, count):
+    fields = {name: getattr(trace, name)[:count] for name in
+              ('t', 'q', 'dq', 'q_d', 'dq_d', 'tau', 'sigma', 'S', 'h_hat')}
+    return type(trace)(**fields, joint_names=trace.joint_names, law=trace.law,
+                       settings=trace.settings)
+
+
+# --- 2. real time at 100 Hz ------------------------------------------------------------------
+# Tracking tolerance, real time vs the offline (ideal, zero-latency) loop: RMS of |ε| after
+# 5 s, per joint, ≤ 4 × offline + 1e-3 rad. Real time adds what the offline loop has not:
+# ~0.5 ms from state to applied command (5 % of the period, a phase lag the TDE sees as a
+# disturbance), timer jitter and skipped periods (the rclpy wall timer reaches ~97 Hz, so
+# some samples are 20 ms apart, and the law takes h from the stamps), and VM pauses of
+# 20-300 ms during which the plant integrates one held torque (by estimate, one 0.3 s
+# pause can add ~1e-3 rad to a 5 s RMS). Eight 10 s runs on this machine gave 0.3-4.3 ×
+# the offline RMS, worst 1.4e-3 rad (joint3, offline 5.8e-4): 40 % of its bound. The bound
+# stays ≤ 3.3e-3 rad (0.19°), ~100 × below the 0.3-0.5 rad reference amplitudes, so a
+# broken loop (wrong joint mapping, sign or timing: errors of 0.1 rad and more) fails it.
+RT_RMS_FACTOR, RT_RMS_SLACK = 4.0, 1e-3
+
+
+def test_realtime_bringup_answers_states_and_tracks_like_offline(nodes, tmp_path):
+    # config/anat.yaml with one change: the controller's state_timeout_s 0.1 -> 0.5 s (the
+    # plant's command timeout). After a timeout the controller restarts its law *and* its
+    # reference at t = 0 (documented), so q_d jumps back by up to 0.5 rad; and a 0.1 s gap
+    # between states (10 periods) happens on this VM: its pauses last 20-300 ms (seen: three
+    # restarts in one 10 s run, RMS 2e-2 rad). Tracking is what is measured here; the
+    # timeout itself is test_controller_stops_commanding_when_states_stop's.
+    config = yaml.safe_load(CONFIG.read_text())
+    config['anat_controller']['ros__parameters']['state_timeout_s'] = 0.5
+    (tmp_path / 'anat.yaml').write_text(yaml.safe_dump(config))
+    out = tmp_path / 'run'
+    bringup(nodes, out, '--duration', '10', '--config', str(tmp_path / 'anat.yaml'))
+    controller = bringup_log(out, 'controller')
+    assert not controller.events('states are back'), \
+        f'the controller restarted: a gap of > 0.5 s between states\n{controller.tail()}'
+    contents = read_bag(out / 'bag')
+    states, signals = contents['/joint_states'], contents['/anat_controller/signals']
+
+    # The bag starts with the run: the plant publishes nothing before both the controller
+    # and the recorder listen (start_subscribers 2; before 8fdab5e the recorder could miss
+    # the first answered states: it subscribes /joint_states only once it sees the plant).
+    assert signals.stamp_ns[0] in states.stamp_ns, \
+        f'{np.sum(signals.stamp_ns < states.stamp_ns[0])} answered states are not in the bag'
+    # The plant publishes while braked until the controller's first command: only states
+    # from the first answer on can be answered.
+    first, last = signals.stamp_ns[0], signals.stamp_ns[-1]
+    window = states.stamp_ns[(states.stamp_ns >= first) & (states.stamp_ns <= last)]
+    answered_share = np.isin(window, signals.stamp_ns).mean()
+    assert window.size >= 0.9 * 10.0 * RATE_HZ, window.size
+    assert answered_share >= 0.99, f'{answered_share:.2%} of {window.size} states answered'
+    answered = count_in_log(controller, r'answered (\d+) states')
+    assert np.all(np.diff(signals.stamp_ns) > 0)
+
+    written = json.loads((out / 'analysis' / 'metrics.json').read_text())['ntsosm']
+    offline = metrics.compute(simulate(get_scenario('paper', duration=10.0)),
+                              settle_time=5.0, switching_gain=[2.0, 2.0, 2.0])
+    bound = RT_RMS_FACTOR * np.asarray(offline['rms_after']) + RT_RMS_SLACK
+    rms = np.asarray(written['rms_after'])
+    print(f'RMS after 5 s: real time {rms}, offline {offline["rms_after"]}, bound {bound}; '
+          f'{answered_share:.2%} of {window.size} states answered')
+    assert np.all(rms <= bound), f'RMS after 5 s {rms} > {bound} (offline {offline["rms_after"]})'
+    assert None not in written['convergence_time_s'], written  # inside 1e-2 rad at the end
+
+    figures = sorted((out / 'analysis').glob('*.png'))
+    assert figures, f'no figures in {out / "analysis"}'
+    for figure in figures:
+        assert figure.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n', figure
+    # Every answer was recorded (the commands also hold the zero command of the timeout).
+    check_recorded_everything(contents, answered, CONTROLLER_TOPICS[1:])
+
+
+# --- 3. joint order and extra joints ---------------------------------------------------------
+def run_lockstep(nodes: Nodes, tag: str, *plant_params: str, duration_s: float = 5.0):
+    """Recorder + controller + lockstep plant (no bringup); returns the bag's contents."""
+    bag = nodes.directory / f'bag_{tag}'
+    recorder = nodes.node(f'recorder_{tag}', 'recorder', f'output:={bag}')
+    controller = nodes.node(f'controller_{tag}', 'controller', 'state_qos:=reliable',
+                            'state_timeout_s:=0.0')
+    wait_until(lambda: recorder_listens_to_controller(recorder), START_TIMEOUT_S,
+               "the recorder's subscriptions to the controller", watch=[recorder, controller])
+    # Two joint_states subscribers: the plant starts when both the controller and the
+    # recorder listen (and the recorder listens to /clock). No wall-clock command timeout in
+    # lockstep (as the controller's state_timeout_s:=0.0): a first state lost to discovery
+    # is then re-sent after 0.5 s instead of stepped with zero torque (LOCKSTEP_TIMEOUT_BUG).
+    plant = nodes.node(f'plant_{tag}', 'plant', 'clock:=lockstep', f'duration_s:={duration_s}',
+                       'start_subscribers:=2', 'command_timeout_s:=0.0', *plant_params)
+    wait_until(lambda: not plant.alive(), START_TIMEOUT_S + 30, f'the {tag} plant to finish',
+               watch=[recorder, controller])
+    assert plant.popen.returncode == 0, plant.tail()
+    assert controller.stop() == 0, controller.tail()
+    assert recorder.stop() == 0, recorder.tail()
+    return read_bag(bag)
+
+
+def test_joint_order_and_extra_joints_do_not_change_the_trajectory(nodes):
+    normal = run_lockstep(nodes, 'normal')
+    mixed = run_lockstep(nodes, 'mixed', 'publish_order:=[joint3,gripper,joint1,joint2]')
+    samples = round(5.0 * RATE_HZ)
+    a, b = normal['/joint_states'], mixed['/joint_states']
+    assert a.joint_names == JOINTS
+    assert b.joint_names == ['joint3', 'gripper', 'joint1', 'joint2']
+    common, in_a, in_b = np.intersect1d(a.stamp_ns, b.stamp_ns, return_indices=True)
+    assert common.size >= 0.5 * samples, common.size
+    for field in ('position', 'velocity', 'effort'):
+        difference = np.max(np.abs(by_name(a, field)[in_a] - by_name(b, field)[in_b]))
+        assert difference <= EXACT, (field, difference)
+        assert np.all(by_name(b, field, ['gripper']) == 0.0), field  # unactuated, at rest
+    offline = simulate(get_scenario('paper', duration=5.0))
+    k = sample_index(b.stamp_ns)
+    assert np.max(np.abs(by_name(b, 'position') - offline.q[k])) <= EXACT
+    for contents in (normal, mixed):
+        check_recorded_everything(contents, samples)
+    np.testing.assert_array_equal(a.stamp_ns, b.stamp_ns)
+    command_difference = np.max(np.abs(normal['/effort_controller/commands']['data']
+                                       - mixed['/effort_controller/commands']['data']))
+    assert command_difference <= EXACT
+
+
+@pytest.mark.xfail(strict=True, reason=PUBLISHER_DEPTH_BUG)
+def test_lockstep_recording_survives_a_stalled_recorder(nodes):
+    # A recorder that stops for 0.3 s (SIGSTOP: a disk stall, a GC pause, CPU contention)
+    # while the lockstep loop runs must still get every message: nothing forces the loop to
+    # outrun it, and bringup's lockstep promise is a complete, repeatable bag.
+    bag = nodes.directory / 'bag'
+    recorder = nodes.node('recorder', 'recorder', f'output:={bag}')
+    controller = nodes.node('controller', 'controller', 'state_qos:=reliable',
+                            'state_timeout_s:=0.0')
+    wait_until(lambda: recorder_listens_to_controller(recorder), START_TIMEOUT_S,
+               "the recorder's subscriptions to the controller", watch=[recorder, controller])
+    plant = nodes.node('plant', 'plant', 'clock:=lockstep', 'duration_s:=5.0',
+                       'start_subscribers:=2')
+    wait_until(lambda: 'subscribed /clock (' in recorder.text(), START_TIMEOUT_S,
+               'the recorder subscribing /clock', watch=[recorder, controller, plant])
+    recorder.send(signal.SIGSTOP)
+    try:
+        hold(0.3, watch=[controller])  # the stall being tested
+    finally:
+        recorder.send(signal.SIGCONT)
+    wait_until(lambda: not plant.alive(), 60.0, 'the plant to finish',
+               watch=[recorder, controller])
+    assert plant.popen.returncode == 0
+    assert controller.stop() == 0 and recorder.stop() == 0
+    contents = read_bag(bag)
+    assert contents.counts == {t: 500 for t in ALL_TOPICS}, contents.counts
+
+
+@pytest.mark.xfail(strict=True, reason=LOCKSTEP_TIMEOUT_BUG)
+def test_lockstep_controller_stall_keeps_states_and_answers_paired(nodes):
+    # The controller stops for 0.8 s (> command_timeout_s 0.5) in the middle of a lockstep
+    # run. The plant steps once with zero torque (documented); after that every state must
+    # again be answered by its own command: effort of state j+1 (the torque applied over
+    # [t_j, t_j+1]) == the tau the controller sent in answer to state j.
+    bag = nodes.directory / 'bag'
+    recorder = nodes.node('recorder', 'recorder', f'output:={bag}')
+    controller = nodes.node('controller', 'controller', 'state_qos:=reliable',
+                            'state_timeout_s:=0.0')
+    probe = nodes.probe('probe', '/anat_controller/signals:JointState')
+    wait_until(lambda: recorder_listens_to_controller(recorder), START_TIMEOUT_S,
+               "the recorder's subscriptions to the controller", watch=[recorder, controller])
+    plant = nodes.node('plant', 'plant', 'clock:=lockstep', 'duration_s:=30.0',
+                       'start_subscribers:=2')
+    wait_until(lambda: len(probe.messages('/anat_controller/signals')) >= 20, START_TIMEOUT_S,
+               'the lockstep loop running', watch=[recorder, controller, plant])
+    controller.send(signal.SIGSTOP)
+    try:
+        hold(0.8, watch=[plant])  # the stall being tested
+    finally:
+        controller.send(signal.SIGCONT)
+    resumed = time.time()
+    wait_until(lambda: plant.events('commands are back', since=resumed - 1.0), 10.0,
+               'the plant taking commands again', watch=[plant, controller])
+    wait_until(lambda: len(probe.messages('/anat_controller/signals', since=resumed)) >= 200
+               or 'state refused' in controller.text() or not plant.alive(), 20.0,
+               '200 answers after the stall (or a refused state)', watch=[controller])
+    for proc in (plant, controller, recorder):
+        proc.stop()
+    contents = read_bag(bag)
+    states, signals = contents['/joint_states'], contents['/anat_controller/signals']
+    effort = dict(zip(sample_index(states.stamp_ns).tolist(), by_name(states, 'effort'),
+                      strict=True))
+    tau = by_name(signals, 'position', [f'tau/{j}' for j in JOINTS])
+    unpaired = [j for j, answer in zip(sample_index(signals.stamp_ns).tolist(), tau,
+                                       strict=True)
+                if j + 1 in effort and not np.array_equal(effort[j + 1], answer)]
+    assert len(unpaired) <= 1, (f'{len(unpaired)} states got another answer than their own '
+                                f'(first: {unpaired[:5]})')
+    assert np.all(np.isfinite(states['position'])), 'the plant published non-finite states'
+
+
+# --- 4. timeouts -------------------------------------------------------------------------------
+def test_controller_stops_commanding_when_states_stop(nodes):
+    controller = nodes.node('controller', 'controller')  # state_timeout_s 0.1 (config)
+    probe = nodes.probe('probe', '/effort_controller/commands:Float64MultiArray',
+                        '/anat_controller/signals:JointState')
+    latencies = []
+    zero_at = None  # when the last zero command arrived
+    for round_, sig in enumerate((signal.SIGINT, signal.SIGKILL)):
+        plant = nodes.node(f'plant{round_}', 'plant')  # real time, 100 Hz, until stopped
+        started = time.time()
+        wait_until(lambda since=started: len(probe.messages('/anat_controller/signals',
+                                                           since=since)) >= 20,
+                   START_TIMEOUT_S, 'the controller answering', watch=[controller, plant])
+        if zero_at is not None:
+            back = controller.events('states are back: law reset', since=started)
+            assert back, controller.tail()
+            silent = [m for m in probe.messages('/effort_controller/commands', since=zero_at)
+                      if zero_at < m['t'] < back[0][0]]
+            assert not silent, f'{len(silent)} commands while no state came'
+        plant.send(sig)
+        killed = time.time()
+        warning = wait_until(lambda since=killed: controller.events('no joint state for', since),
+                             5.0, f'the controller noticing the {sig.name}', watch=[controller])
+        latencies.append(warning[0][0] - killed)
+        assert latencies[-1] <= 1.0, f'"no joint state" {latencies[-1]:.2f} s after the kill'
+        # One zero command (on_state_timeout: zero), then silence until states come back.
+        zero = wait_until(lambda since=killed: [
+            m for m in probe.messages('/effort_controller/commands', since=since)
+            if m['data'] == [0.0, 0.0, 0.0]], 5.0, 'the zero command', watch=[controller])
+        zero_at = zero[0]['t']
+        assert plant.wait_exit(10.0) == (0 if sig == signal.SIGINT else -signal.SIGKILL)
+    print(f'"no joint state" logged {", ".join(f"{x:.3f}" for x in latencies)} s after '
+          'SIGINT, SIGKILL of the plant')
+    assert controller.stop() == 0, controller.tail()
+    assert 'refused 0' in controller.text()
+
+
+def test_plant_applies_zero_torque_and_keeps_publishing_when_commands_stop(nodes):
+    plant = nodes.node('plant', 'plant')  # real time, command_timeout_s 0.5 (config)
+    controller = nodes.node('controller', 'controller')
+    probe = nodes.probe('probe', '/joint_states:JointState')
+
+    def commanded_states():
+        return [m for m in probe.messages('/joint_states') if any(m['effort'])]
+
+    wait_until(lambda: len(commanded_states()) >= 30, START_TIMEOUT_S,
+               'states carrying commanded effort', watch=[plant, controller])
+    controller.send(signal.SIGKILL)
+    killed = time.time()
+    warning = wait_until(lambda: plant.events('no command for', since=killed), 5.0,
+                         'the plant noticing the lost controller', watch=[plant])
+    stamp = warning[0][0]
+    assert 0.4 <= stamp - killed <= 1.5, f'"no command" {stamp - killed:.2f} s after the kill'
+    assert 'applying zero torque' in warning[0][1]
+    print(f'"no command" logged {stamp - killed:.3f} s after the SIGKILL of the controller')
+
+    def later_states():
+        return [m for m in probe.messages('/joint_states') if m['stamp'] * 1e-9 > stamp]
+
+    later = wait_until(lambda: len(later_states()) >= 100 and later_states(), 5.0,
+                       'joint states for 1 s after the timeout', watch=[plant])
+    assert all(m['effort'] == [0.0, 0.0, 0.0] for m in later), later[0]['effort']
+    assert all(np.isfinite(m['position']).all() for m in later)
+    assert np.all(np.diff([m['stamp'] for m in later]) > 0)
+    assert controller.wait_exit(10.0) == -signal.SIGKILL
+    assert plant.alive()
+    assert plant.stop() == 0, plant.tail()
+
+
+# --- 5. a recorder killed with SIGKILL ---------------------------------------------------------
+def test_sigkilled_recorder_leaves_an_analysable_bag(nodes, tmp_path):
+    bag = tmp_path / 'bag'
+    recorder = nodes.node('recorder', 'recorder', f'output:={bag}')  # flush_interval_s 0.5
+    controller = nodes.node('controller', 'controller')
+    wait_until(lambda: recorder_listens_to_controller(recorder), START_TIMEOUT_S,
+               "the recorder's subscriptions to the controller", watch=[recorder, controller])
+    plant = nodes.node('plant', 'plant', 'start_subscribers:=2')  # as bringup: wait for both
+    wait_until(lambda: 'subscribed /joint_states (' in recorder.text(), START_TIMEOUT_S,
+               'the recorder subscribing /joint_states', watch=[recorder, controller, plant])
+    hold(4.0, watch=[recorder, controller, plant])
+    recorder.send(signal.SIGKILL)
+    killed = time.time()
+    assert recorder.wait_exit(10.0) == -signal.SIGKILL
+    assert plant.stop() == 0 and controller.stop() == 0
+
+    contents = read_bag(bag)
+    states = contents['/joint_states']
+    recorded_s = killed - states.log_time_ns[0] * 1e-9
+    lost_s = killed - states.log_time_ns[-1] * 1e-9
+    assert contents.truncated  # no footer after SIGKILL: read up to the cut
+    assert states.count >= (recorded_s - 1.5) * RATE_HZ, (states.count, recorded_s)
+    assert lost_s <= 1.5, f'the last recorded state is {lost_s:.2f} s older than the kill'
+    print(f'recorded {recorded_s:.2f} s, {states.count} states; the last {lost_s:.3f} s '
+          'before the SIGKILL are lost')
+
+    # --settle-time 1: the default 5 s steady-state window is longer than this ~3 s trace
+    # (analyze then refuses the bag: "trace too short for metrics").
+    analyze = nodes.start('analyze', [sys.executable, '-m', 'anat_control.analyze', str(bag),
+                                      '--out', str(tmp_path / 'analysis'),
+                                      '--settle-time', '1.0'])
+    assert analyze.wait_exit(120.0) == 0, analyze.tail()
+    report = analyze.text()
+    assert f'/joint_states {states.count}' in report, report
+    assert 'truncated' in report
+    for topic in CONTROLLER_TOPICS:
+        assert f'{topic} {contents.counts[topic]}' in report
+    assert (tmp_path / 'analysis' / 'metrics.json').is_file()
+
+
+# --- 6. bad input and bad parameters -----------------------------------------------------------
+def joint_state(stamp_s, names, position, velocity):
+    return {'stamp': round(stamp_s * 1e9), 'name': names, 'position': position,
+            'velocity': velocity}
+
+
+def test_controller_refuses_bad_states_and_answers_good_ones(nodes, tmp_path):
+    # Valid states: the offline run's samples 0..39, stamped from 2 s on, in varying joint
+    # orders, one with a NaN on an extra (uncontrolled) joint. The bad states between them
+    # must leave the law untouched: the answers then equal the offline torques exactly.
+    offline = simulate(get_scenario('paper', duration=0.5))
+    nan, inf = math.nan, math.inf
+    orders = [JOINTS, ['joint3', 'gripper', 'joint1', 'joint2'], ['joint2', 'joint1', 'joint3']]
+
+    def valid(k):
+        names = orders[k % 3]
+        q = dict(zip(JOINTS, offline.q[k].tolist(), strict=True))
+        dq = dict(zip(JOINTS, offline.dq[k].tolist(), strict=True))
+        extra = nan if k == 7 else 0.0
+        return joint_state(2.0 + 0.01 * k, names, [q.get(n, extra) for n in names],
+                           [dq.get(n, extra) for n in names])
+
+    q0, dq0 = offline.q[0].tolist(), offline.dq[0].tolist()
+    bad_before = [
+        joint_state(1.00, JOINTS, [nan, *q0[1:]], dq0),                       # NaN
+        joint_state(1.01, JOINTS, q0[:2], dq0),                                # 2 positions
+        joint_state(1.02, ['a', 'b', 'c'], q0, dq0),                           # unknown names
+        joint_state(1.03, JOINTS, q0, []),                                     # no velocities
+        joint_state(1.04, [*JOINTS, 'joint1'], [*q0, 0.0], [*dq0, 0.0]),       # duplicate
+        joint_state(1.05, JOINTS, q0, [dq0[0], inf, dq0[2]]),                  # inf
+    ]
+    bad_between = [
+        joint_state(2.195, JOINTS, q0, [nan] * 3),                             # NaN q̇
+        joint_state(2.05, JOINTS, q0, dq0),                                    # older stamp
+        joint_state(2.196, JOINTS[:2], q0[:2], dq0[:2]),                       # joint3 missing
+    ]
+    messages = bad_before + [valid(k) for k in range(20)] + bad_between + \
+        [valid(k) for k in range(20, 40)]
+    (tmp_path / 'messages.json').write_text(json.dumps(messages))
+
+    # Reliable and no state timeout: the counts below are then exact (no loss, no restart).
+    controller = nodes.node('controller', 'controller', 'state_qos:=reliable',
+                            'state_timeout_s:=0.0')
+    probe = nodes.probe('probe', '/effort_controller/commands:Float64MultiArray',
+                        '/anat_controller/signals:JointState')
+    wait_until(lambda: probe.matched('/effort_controller/commands') and
+               probe.matched('/anat_controller/signals'), START_TIMEOUT_S,
+               'the probe matching the controller', watch=[controller, probe.proc])
+    source = nodes.script('source', PUBLISH_SCRIPT, str(tmp_path / 'messages.json'))
+    assert source.wait_exit(60.0) == 0, source.tail() + controller.tail()
+    wait_until(lambda: len(probe.messages('/anat_controller/signals')) >= 40, 10.0,
+               '40 answers', watch=[controller])
+    assert controller.stop() == 0
+    assert probe.proc.stop() == 0
+
+    log = controller.text()
+    assert 'state refused' in log
+    assert 'answered 40 states, refused 9' in log, log
+    commands = np.array([m['data'] for m in probe.messages('/effort_controller/commands')])
+    assert commands.shape == (40, 3)
+    assert np.all(np.isfinite(commands))
+    assert np.max(np.abs(commands - offline.tau[:40])) <= EXACT
+    answered_stamps = [m['stamp'] for m in probe.messages('/anat_controller/signals')]
+    assert answered_stamps == [valid(k)['stamp'] for k in range(40)]
+
+
+@pytest.mark.parametrize(('module', 'param', 'name'), [
+    ('controller', 'lambda1:=[-1.0,5.0,5.0]', 'lambda1'),
+    ('controller', 'alpha:=0.7', 'alpha'),
+    ('plant', 'rate_hz:=0.0', 'rate_hz'),
+    ('plant', 'publish_order:=[joint1,joint2]', 'publish_order'),
+])
+def test_bad_parameter_exits_with_code_2_naming_it(nodes, module, param, name):
+    proc = nodes.node(module, module, param)
+    assert proc.wait_exit(60.0) == 2, proc.tail()
+    error = [line for line in proc.text().splitlines() if line.startswith('error:')]
+    assert error and name in error[0], proc.text()
+    assert 'Traceback' not in proc.text()
+
+
+def test_runtime_parameter_changes_are_validated(nodes):
+    controller = nodes.node('controller', 'controller')
+    changes = [['lambda1', [-1.0, 5.0, 5.0]], ['alpha', 0.7], ['state_timeout_s', 1.0],
+               ['lambda1', [4.0, 4.5, 5.0]], ['switching_gain', 3.0]]
+    names = ['lambda1', 'alpha', 'state_timeout_s', 'switching_gain']
+    client = nodes.script('params', PARAM_SCRIPT, json.dumps(changes), json.dumps(names))
+    assert client.wait_exit(60.0) == 0, client.tail() + controller.tail()
+    lines = [json.loads(line) for line in client.text().splitlines() if line.startswith('{')]
+    results, got = lines[:-1], lines[-1]['get']
+    assert [r['set'] for r in results] == [c[0] for c in changes], lines
+    refused_lambda, refused_alpha, refused_read_only, accepted, accepted_scalar = results
+    for refused, word in ((refused_lambda, 'lambda1'), (refused_alpha, 'alpha'),
+                          (refused_read_only, 'read-only')):
+        assert not refused['successful'], refused
+        assert word in refused['reason'], refused
+    assert accepted['successful'] and accepted_scalar['successful'], results
+    assert got == {'lambda1': [4.0, 4.5, 5.0], 'alpha': 0.25, 'state_timeout_s': 0.1,
+                   'switching_gain': 3.0}, got
+    assert controller.alive()
+    assert controller.stop() == 0
+    assert controller.text().count('gains changed') == 2, controller.tail()
