@@ -140,8 +140,10 @@ class Bringup:
               flush=True)
         from .analyze import main as analyze
 
+        settle = min(5.0, self.args.duration / 2)  # a short run still gets metrics
         return analyze([str(self.bag), '--out', str(self.out / 'analysis'), '--law',
-                        self.args.law, '--config', str(self.args.config)])
+                        self.args.law, '--config', str(self.args.config),
+                        '--settle-time', f'{settle:g}'])
 
 
 class GraphWatcher:

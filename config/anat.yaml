@@ -54,7 +54,7 @@ anat_controller:
     move_goal: [0.5, 0.4, 0.3]
     move_duration: 4.0
     move_t_start: 1.0
-    state_timeout_s: 0.1
+    state_timeout_s: 0.5        # this VM stalls 20-300 ms at times: 0.1 s trips on them
     on_state_timeout: zero     # zero: one zero command on timeout; silent: none
     state_qos: best_effort     # matches reliable and best-effort publishers
     profile_output: ""

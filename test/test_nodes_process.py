@@ -400,45 +400,17 @@ def bringup(nodes: Nodes, out: Path, *options: str, timeout_s: float = 150.0) ->
 
 
 # --- 1. lockstep: the same trajectory as offline ------------------------------------------
-PUBLISHER_DEPTH_BUG = (
-    'recording loses messages: the plant and the controller publish with KEEP_LAST depth 10 '
-    '(plant.py: joint_states QoSProfile(depth=10) and /clock depth 10; controller.py: '
-    'effort_controller/commands, ~/reference, ~/signals depth 10), and a reliable writer drops '
-    'unacknowledged samples once 10 newer ones exist; the lockstep loop (~1000 steps/s here) '
-    'does not wait for the recorder, so a recorder that falls 10 messages (~10 ms) behind '
-    "loses them (the recorder's own depth 1000 cannot help), and the plant exits right after "
-    'its last state without waiting for acknowledgements')
-
-
-LOCKSTEP_TIMEOUT_BUG = (
-    "lockstep plant, plant.py _lockstep_watchdog: with config/anat.yaml's command_timeout_s "
-    '0.5 s (bringup keeps it in lockstep) equal to RESEND_AFTER_S 0.5 s, the timeout branch '
-    'is tested first, so an unanswered state is never re-sent: a first state lost to '
-    'discovery (the plant starts when its writer has matched, the controller may not have '
-    'matched back yet) is stepped with zero torque, and the run departs from the offline one '
-    "(seen: 9.9e-3 rad); and an answer that comes late is applied to the next state "
-    "(_on_command takes any command while waiting: commands carry no stamp), after which "
-    'every state gets the previous answer')
-
-
 def check_no_lockstep_timeout(plant: LogFile) -> None:
-    """The lockstep plant never had to step without an answer; if it did: the bug above."""
+    """The lockstep plant never waited a whole command timeout for an answer."""
     timeouts = plant.events('no command for')
-    if timeouts:
-        pytest.xfail(f'{LOCKSTEP_TIMEOUT_BUG}; here: {len(timeouts)} timeout(s), '
-                     f'{plant.text().count("commands are back")} "commands are back"')
+    assert not timeouts, f'{len(timeouts)} command timeout(s) in a lockstep run'
 
 
 def check_recorded_everything(contents, expected: int, topics=ALL_TOPICS) -> None:
-    """Each topic holds ``expected`` messages; fewer is the known bug above (xfail)."""
+    """Each topic holds ``expected`` messages: every message published was recorded."""
     wanted = {topic: expected for topic in topics}
     found = {topic: contents.counts.get(topic, 0) for topic in topics}
-    if found == wanted:
-        return
-    missing = {topic: expected - found[topic] for topic in topics}
-    if all(0 <= n < expected for n in missing.values()):
-        pytest.xfail(f'{PUBLISHER_DEPTH_BUG}; here missing {missing}')
-    pytest.fail(f'bag counts {contents.counts}, expected {wanted}')
+    assert found == wanted, f'bag counts {contents.counts}, expected {wanted}'
 
 
 def test_lockstep_bringup_reproduces_the_offline_simulation(nodes, tmp_path):
@@ -570,11 +542,9 @@ def run_lockstep(nodes: Nodes, tag: str, *plant_params: str, duration_s: float =
     wait_until(lambda: recorder_listens_to_controller(recorder), START_TIMEOUT_S,
                "the recorder's subscriptions to the controller", watch=[recorder, controller])
     # Two joint_states subscribers: the plant starts when both the controller and the
-    # recorder listen (and the recorder listens to /clock). No wall-clock command timeout in
-    # lockstep (as the controller's state_timeout_s:=0.0): a first state lost to discovery
-    # is then re-sent after 0.5 s instead of stepped with zero torque (LOCKSTEP_TIMEOUT_BUG).
+    # recorder listen (and the recorder listens to /clock).
     plant = nodes.node(f'plant_{tag}', 'plant', 'clock:=lockstep', f'duration_s:={duration_s}',
-                       'start_subscribers:=2', 'command_timeout_s:=0.0', *plant_params)
+                       'start_subscribers:=2', *plant_params)
     wait_until(lambda: not plant.alive(), START_TIMEOUT_S + 30, f'the {tag} plant to finish',
                watch=[recorder, controller])
     assert plant.popen.returncode == 0, plant.tail()
@@ -607,7 +577,6 @@ def test_joint_order_and_extra_joints_do_not_change_the_trajectory(nodes):
     assert command_difference <= EXACT
 
 
-@pytest.mark.xfail(strict=True, reason=PUBLISHER_DEPTH_BUG)
 def test_lockstep_recording_survives_a_stalled_recorder(nodes):
     # A recorder that stops for 0.3 s (SIGSTOP: a disk stall, a GC pause, CPU contention)
     # while the lockstep loop runs must still get every message: nothing forces the loop to
@@ -635,12 +604,12 @@ def test_lockstep_recording_survives_a_stalled_recorder(nodes):
     assert contents.counts == {t: 500 for t in ALL_TOPICS}, contents.counts
 
 
-@pytest.mark.xfail(strict=True, reason=LOCKSTEP_TIMEOUT_BUG)
 def test_lockstep_controller_stall_keeps_states_and_answers_paired(nodes):
     # The controller stops for 0.8 s (> command_timeout_s 0.5) in the middle of a lockstep
-    # run. The plant steps once with zero torque (documented); after that every state must
-    # again be answered by its own command: effort of state j+1 (the torque applied over
-    # [t_j, t_j+1]) == the tau the controller sent in answer to state j.
+    # run. The plant waits (lockstep never advances without an answer) and re-sends the
+    # state; the copy of the answer is dropped, so every state is answered by its own
+    # command: effort of state j+1 (the torque applied over [t_j, t_j+1]) == the tau the
+    # controller sent in answer to state j.
     bag = nodes.directory / 'bag'
     recorder = nodes.node('recorder', 'recorder', f'output:={bag}')
     controller = nodes.node('controller', 'controller', 'state_qos:=reliable',
@@ -883,7 +852,7 @@ def test_runtime_parameter_changes_are_validated(nodes):
         assert not refused['successful'], refused
         assert word in refused['reason'], refused
     assert accepted['successful'] and accepted_scalar['successful'], results
-    assert got == {'lambda1': [4.0, 4.5, 5.0], 'alpha': 0.25, 'state_timeout_s': 0.1,
+    assert got == {'lambda1': [4.0, 4.5, 5.0], 'alpha': 0.25, 'state_timeout_s': 0.5,
                    'switching_gain': 3.0}, got
     assert controller.alive()
     assert controller.stop() == 0

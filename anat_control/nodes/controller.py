@@ -19,7 +19,8 @@ Also published, stamped with the stamp of the state they answer:
 
 When no state arrives for ``state_timeout_s`` the controller stops commanding (after one
 zero command, unless ``on_state_timeout`` is ``silent``) and says so; the next state starts
-it afresh: law reset, reference time back to 0.
+the law afresh, while the reference time goes on (it restarts only if the stamps went
+back, as when a simulated driver restarts).
 """
 from __future__ import annotations
 
@@ -58,6 +59,8 @@ SCALAR_SETTINGS = {
     'integration_constant': 'zero_s0 (S(0) = 0, default) or literal (S(0) = −W(0))',
 }
 STATE_QOS = ('best_effort', 'reliable')
+PUBLISHER_DEPTH = 1000
+ACK_TIMEOUT_S = 2.0
 
 
 class ControllerNode(Node):
@@ -69,10 +72,12 @@ class ControllerNode(Node):
                        else ReliabilityPolicy.BEST_EFFORT)
         self.create_subscription(JointState, 'joint_states', self._on_state,
                                  QoSProfile(depth=10, reliability=reliability))
+        # Deep histories: a reliable KEEP_LAST writer drops what a slow subscriber (a
+        # recorder) has not acknowledged yet.
         self._command_pub = self.create_publisher(Float64MultiArray,
-                                                  'effort_controller/commands', 10)
-        self._reference_pub = self.create_publisher(JointState, '~/reference', 10)
-        self._signals_pub = self.create_publisher(JointState, '~/signals', 10)
+                                                  'effort_controller/commands', PUBLISHER_DEPTH)
+        self._reference_pub = self.create_publisher(JointState, '~/reference', PUBLISHER_DEPTH)
+        self._signals_pub = self.create_publisher(JointState, '~/signals', PUBLISHER_DEPTH)
         self._signal_names = [f'{s}/{j}' for s in SIGNALS for j in self.joints]
         self._command = Float64MultiArray()
         self._first_ns = None
@@ -110,7 +115,7 @@ class ControllerNode(Node):
         for name, description in SCALAR_SETTINGS.items():
             values[name] = declare(self, name, getattr(defaults, name), description)
         self.state_timeout_s = declare(
-            self, 'state_timeout_s', 0.1,
+            self, 'state_timeout_s', 0.5,
             'stop commanding when no state came for this long (wall s); 0 = off', **ro)
         self.on_state_timeout = declare(self, 'on_state_timeout', 'zero',
                                         'zero: send one zero command on timeout; silent: none',
@@ -221,12 +226,21 @@ class ControllerNode(Node):
         self._publish_signals(msg.header.stamp, q_d, dq_d, ddq_d)
 
     def _start(self, stamp_ns):
+        """Begin, or resume after a state timeout: the law starts afresh.
+
+        The reference keeps its time (the arm picks the trajectory up where it now is) unless
+        the stamps went back, as when a simulated driver restarts.
+        """
         self.law.reset()
-        self._first_ns = stamp_ns
+        restarted = self._first_ns is None or stamp_ns < self._last_ns
+        if restarted:
+            self._first_ns = stamp_ns
         self._last_ns = None
         self._active = True
         if self.answered:
-            self.get_logger().info('states are back: law reset, reference restarted')
+            self.get_logger().info('states are back: law reset, '
+                                   + ('reference restarted' if restarted else
+                                      'reference time goes on'))
 
     def _publish_signals(self, stamp, q_d, dq_d, ddq_d):
         reference = JointState()
@@ -257,7 +271,11 @@ class ControllerNode(Node):
                 + (' after one zero command' if self.on_state_timeout == 'zero' else ''))
 
     def close(self):
-        """Write the processing-time profile, if asked for (called at shutdown)."""
+        """At shutdown: let subscribers acknowledge what was sent; write the profile."""
+        from rclpy.duration import Duration
+
+        for publisher in (self._command_pub, self._reference_pub, self._signals_pub):
+            publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
         self.get_logger().info(f'answered {self.answered} states, refused {self._refused}')
         if self.profile_output:
             samples = np.asarray(self._processing_ns, dtype=float) / 1e3

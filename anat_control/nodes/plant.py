@@ -15,7 +15,8 @@ Two clocks:
   same trajectory as the offline simulator.
 
 A command timeout (``command_timeout_s``, 0 = off) makes the plant apply zero torque and
-say so once; it says so again when commands come back.
+say so once (in lockstep it only says so: time does not advance without an answer); it says
+so again when commands come back.
 """
 from __future__ import annotations
 
@@ -36,6 +37,8 @@ from .runtime import run
 
 CLOCKS = ('realtime', 'lockstep')
 RESEND_AFTER_S = 0.5  # lockstep: re-publish an unanswered state (a lost message)
+PUBLISHER_DEPTH = 1000  # reliable KEEP_LAST drops what a slow subscriber has not acked
+ACK_TIMEOUT_S = 2.0
 
 
 class PlantNode(Node):
@@ -47,7 +50,8 @@ class PlantNode(Node):
         reliability = (ReliabilityPolicy.BEST_EFFORT if self.qos_reliability == 'best_effort'
                        else ReliabilityPolicy.RELIABLE)
         self._state_pub = self.create_publisher(
-            JointState, 'joint_states', QoSProfile(depth=10, reliability=reliability))
+            JointState, 'joint_states',
+            QoSProfile(depth=PUBLISHER_DEPTH, reliability=reliability))
         self.create_subscription(Float64MultiArray, 'effort_controller/commands',
                                  self._on_command, QoSProfile(depth=10))
         self._command = np.zeros(3)
@@ -57,9 +61,10 @@ class PlantNode(Node):
         self._rejected = 0
         self.states_published = 0
         if self.clock_mode == 'lockstep':
-            self._clock_pub = self.create_publisher(Clock, '/clock', 10)
+            self._clock_pub = self.create_publisher(Clock, '/clock', PUBLISHER_DEPTH)
             self._waiting = False
-            self._sent_wall = 0.0
+            self._sent_wall = self._resent_wall = 0.0
+            self._duplicates_due = 0  # answers to re-sent states that may still arrive
             self.create_timer(0.05, self._lockstep_watchdog)
         else:
             self._integrated_ns = None  # plant time is integrated up to this wall time
@@ -189,6 +194,8 @@ class PlantNode(Node):
             self._timed_out = False
             self.get_logger().info('commands are back: applying them again')
         if self.clock_mode == 'lockstep':
+            if self._is_duplicate_answer(data):
+                return
             if self._waiting:
                 self._step_lockstep(data)
             return
@@ -250,7 +257,18 @@ class PlantNode(Node):
         self._clock_pub.publish(self._last_clock)
         self._last_state = self._publish_state(stamp)
         self._waiting = True
-        self._sent_wall = time.monotonic()
+        self._sent_wall = self._resent_wall = time.monotonic()
+
+    def _is_duplicate_answer(self, command) -> bool:
+        """A re-sent state is answered again with the very same command: drop that copy.
+
+        Float64MultiArray has no stamp, so answers are paired with states by order; a copy
+        taken for the next state's answer would shift every later pairing by one.
+        """
+        if self._duplicates_due > 0 and np.array_equal(command, self.plant.applied):
+            self._duplicates_due -= 1
+            return True
+        return False
 
     def _step_lockstep(self, torque):
         self._waiting = False
@@ -269,19 +287,31 @@ class PlantNode(Node):
             return
         if not self._waiting:
             return
-        silent = time.monotonic() - self._sent_wall
-        if self.command_timeout_s > 0 and silent > self.command_timeout_s:
-            if not self._timed_out:
-                self._timed_out = True
-                self.get_logger().warning(
-                    f'no command for {self.command_timeout_s:g} s: applying zero torque')
-            self._step_lockstep(np.zeros(3))
-        elif silent > RESEND_AFTER_S:
-            # The very same message: a controller that answered already re-sends its
-            # command, and the measurement noise stream is not advanced.
+        now = time.monotonic()
+        if self.command_timeout_s > 0 and now - self._sent_wall > self.command_timeout_s \
+                and not self._timed_out:
+            # Lockstep never advances without an answer: stepping on would pair every later
+            # answer with the wrong state.
+            self._timed_out = True
+            self.get_logger().warning(
+                f'no command for {self.command_timeout_s:g} s: lockstep waits (plant time '
+                f'{self.plant.time:.3f} s does not advance without an answer)')
+        if now - self._resent_wall > RESEND_AFTER_S:
+            # The very same messages: a controller that answered already answers again
+            # (that copy is then dropped), and the noise stream is not advanced.
             self._clock_pub.publish(self._last_clock)
             self._state_pub.publish(self._last_state)
-            self._sent_wall = time.monotonic()
+            self._resent_wall = now
+            self._duplicates_due += 1
+
+    def close(self):
+        """Wait until subscribers (a recorder) have acknowledged every state sent."""
+        from rclpy.duration import Duration
+
+        publishers = [self._state_pub] + ([self._clock_pub] if self.clock_mode == 'lockstep'
+                                          else [])
+        for publisher in publishers:
+            publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
 
 
 def main(args=None):

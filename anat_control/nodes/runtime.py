@@ -11,19 +11,16 @@ Every node's ``main`` is one line::
 :func:`run` initialises rclpy, builds the node, spins it until SIGINT/SIGTERM (or
 ``rclpy.shutdown()``, or the node setting its ``done`` attribute), then calls the node's
 optional ``close()`` hook (flush files, log totals), destroys the node and shuts rclpy down.
-The hook also runs when a callback raised, so files get closed in every case but SIGKILL. After
-a signal the rclpy context is already shut down when ``close()`` runs: it can write files and
-log, but not publish (and the node's own logger adds a "Failed to publish log message to
-rosout" line; a child logger such as ``rclpy.logging.get_logger('plant.close')`` does not).
+The hook also runs when a callback raised, so files get closed in every case but SIGKILL.
+
+SIGINT and SIGTERM are handled here, not by rclpy: the first one ends the spin loop and the
+context is still valid while ``close()`` runs, so a node can publish a last message or wait
+for its subscribers to acknowledge what it sent; a second signal interrupts ``close()``.
 
 The executor is rclpy's EventsExecutor (about half the latency and CPU of the
-SingleThreadedExecutor on these machines), driven by ``spin_once`` in a loop that checks
-``rclpy.ok()``: its ``spin()`` never returns after SIGINT here (shared/ros/NOTES.md).
+SingleThreadedExecutor on these machines), driven by ``spin_once`` in a loop, never by its
+``spin()``, which does not return after SIGINT here (shared/ros/NOTES.md).
 ``ANAT_EXECUTOR=single`` selects the SingleThreadedExecutor instead.
-
-Why not ``rclpy.spin(node)``: with the rclpy signal handlers, SIGINT and SIGTERM end
-``spin`` with ``rclpy.executors.ExternalShutdownException``, not ``KeyboardInterrupt``
-(see /work/shared/ros/NOTES.md); both must be caught for a zero exit status.
 
 A node constructor that finds its parameters unusable raises a ``ValueError``, best
 :class:`ConfigurationError` or ``nodes.params.ParameterError``: :func:`run` prints the message
@@ -34,12 +31,14 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 import contextlib
 import os
+import signal
 import sys
 import traceback
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 EXIT_OK = 0
 EXIT_BAD_CONFIGURATION = 2
@@ -74,7 +73,10 @@ def run(node_factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
         0 after a signal or ``rclpy.shutdown()``, 2 if the factory raised a ``ValueError``
         (bad parameters). Other exceptions propagate after cleanup.
     """
-    rclpy.init(args=args)
+    # Our own SIGINT/SIGTERM handling: the context stays valid for ``close()``, which can
+    # then still publish and wait for acknowledgements (rclpy's handler shuts it down first).
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = _StopOnSignal()
     node = None
     executor = None
     try:
@@ -91,7 +93,7 @@ def run(node_factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
         executor.add_node(node)
         # SIGINT/SIGTERM: the normal way to stop a node.
         with contextlib.suppress(KeyboardInterrupt, ExternalShutdownException):
-            while rclpy.ok() and not getattr(node, 'done', False):
+            while not stop.requested and rclpy.ok() and not getattr(node, 'done', False):
                 executor.spin_once(timeout_sec=0.1)
         return EXIT_OK
     finally:
@@ -105,6 +107,25 @@ def run(node_factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
             if node is not None:
                 node.destroy_node()
             rclpy.try_shutdown()
+            stop.restore()
+
+
+class _StopOnSignal:
+    """The first SIGINT/SIGTERM asks the spin loop to stop; a second one interrupts."""
+
+    def __init__(self):
+        self.requested = False
+        self._previous = {sig: signal.signal(sig, self._handle)
+                          for sig in (signal.SIGINT, signal.SIGTERM)}
+
+    def _handle(self, signum, frame):
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+
+    def restore(self):
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
 
 
 __all__ = ['ConfigurationError', 'EXIT_BAD_CONFIGURATION', 'EXIT_OK', 'run']
