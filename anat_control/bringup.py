@@ -110,18 +110,19 @@ class Bringup:
             mode = 'lockstep' if self.args.lockstep else 'real time'
             print(f'[bringup] {self.args.law} on {self.args.scenario}, {mode}, '
                   f'{self.args.rate:g} Hz, {self.args.duration:g} s -> {self.out}', flush=True)
-            started = time.monotonic()
-            last_print = 0.0
+            started = shown = time.monotonic()
             while self.processes['plant'].poll() is None:
                 failure = self.died()
                 if failure:
                     raise RuntimeError(failure)
-                watcher.spin()
-                if time.monotonic() - last_print >= 1.0:
-                    last_print = time.monotonic()
-                    print(f'[bringup] {time.monotonic() - started:5.1f} s wall, plant time '
-                          f'{watcher.plant_time():5.2f} s, {watcher.answers} answers',
-                          flush=True)
+                time.sleep(0.1)
+                if time.monotonic() - shown < 1.0:
+                    continue
+                shown = time.monotonic()
+                states = recorded_counts(self.bag).get('/joint_states', 0)
+                print(f'[bringup] {time.monotonic() - started:5.1f} s wall, {states} states '
+                      f'recorded (≈ {states / self.args.rate:.1f} s of plant time)',
+                      flush=True)
             failure = self.died()
             if failure:
                 raise RuntimeError(failure)
@@ -136,8 +137,7 @@ class Bringup:
         finally:
             watcher.close()
         self.stop()
-        print(f'[bringup] done: {watcher.answers} answers seen; analysing {self.bag}',
-              flush=True)
+        print(f'[bringup] done; analysing {self.bag}', flush=True)
         from .analyze import main as analyze
 
         settle = min(5.0, self.args.duration / 2)  # a short run still gets metrics
@@ -147,51 +147,45 @@ class Bringup:
 
 
 class GraphWatcher:
-    """A small rclpy node: who subscribes to what, and progress from the controller."""
+    """A small rclpy node that only looks at the ROS graph: who subscribes to what.
+
+    It subscribes to nothing, so it adds no load to the loop; progress comes from the
+    recorder's ``metadata.yaml``, which it rewrites about once a second.
+    """
 
     def __init__(self):
         import rclpy
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
-        from sensor_msgs.msg import JointState
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
 
         self._rclpy = rclpy
         self._context = rclpy.Context()
-        from rclpy.signals import SignalHandlerOptions
-
         rclpy.init(context=self._context, args=[],
                    signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node('bringup', context=self._context)
-        self.answers = 0
-        self._first_ns = self._last_ns = None
-        self.node.create_subscription(JointState, '/anat_controller/signals', self._on_signals,
-                                      QoSProfile(depth=10,
-                                                 reliability=ReliabilityPolicy.BEST_EFFORT))
-        from rclpy.executors import SingleThreadedExecutor
-
         self._executor = SingleThreadedExecutor(context=self._context)
         self._executor.add_node(self.node)
 
-    def _on_signals(self, msg):
-        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        if self._first_ns is None:
-            self._first_ns = stamp
-        self._last_ns = stamp
-        self.answers += 1
-
-    def plant_time(self) -> float:
-        return 0.0 if self._first_ns is None else (self._last_ns - self._first_ns) * 1e-9
-
     def recorder_listens(self, topic: str) -> bool:
-        self.spin()
+        self._executor.spin_once(timeout_sec=0.05)
         return any(info.node_name == 'recorder'
                    for info in self.node.get_subscriptions_info_by_topic(topic))
-
-    def spin(self, timeout_s=0.05):
-        self._executor.spin_once(timeout_sec=timeout_s)
 
     def close(self):
         self.node.destroy_node()
         self._rclpy.try_shutdown(context=self._context)
+
+
+def recorded_counts(bag: Path) -> dict[str, int]:
+    """Message counts per topic from the bag's metadata.yaml (empty while there is none)."""
+    import yaml
+
+    try:
+        info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+        return {entry['topic_metadata']['name']: int(entry['message_count'])
+                for entry in info['topics_with_message_count']}
+    except (OSError, KeyError, TypeError, ValueError, yaml.YAMLError):
+        return {}
 
 
 def main(argv=None) -> int:

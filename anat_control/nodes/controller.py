@@ -40,7 +40,7 @@ from ..laws import SIGNALS, LawError, LawSettings, make_law, warm_up
 from ..model import JOINT_NAMES
 from ..reference import make_reference
 from .params import ParameterError, as_float_list, declare, per_joint
-from .runtime import run
+from .runtime import run, wait_for_acks
 
 # ROS parameters named as the LawSettings fields they set; all may change at run time.
 PER_JOINT_GAINS = {
@@ -60,7 +60,7 @@ SCALAR_SETTINGS = {
 }
 STATE_QOS = ('best_effort', 'reliable')
 PUBLISHER_DEPTH = 1000
-ACK_TIMEOUT_S = 2.0
+STATE_QUEUE_DEPTH = 100
 
 
 class ControllerNode(Node):
@@ -70,8 +70,11 @@ class ControllerNode(Node):
         warm_up(len(self.joints))  # a first sample that compiles would stall ~1 s
         reliability = (ReliabilityPolicy.RELIABLE if self.state_qos == 'reliable'
                        else ReliabilityPolicy.BEST_EFFORT)
+        # A queue of 100: after a stall of the process (this VM pauses 20-300 ms at times)
+        # the law catches up through every state instead of losing them, and the newest
+        # command follows within microseconds.
         self.create_subscription(JointState, 'joint_states', self._on_state,
-                                 QoSProfile(depth=10, reliability=reliability))
+                                 QoSProfile(depth=STATE_QUEUE_DEPTH, reliability=reliability))
         # Deep histories: a reliable KEEP_LAST writer drops what a slow subscriber (a
         # recorder) has not acknowledged yet.
         self._command_pub = self.create_publisher(Float64MultiArray,
@@ -272,10 +275,7 @@ class ControllerNode(Node):
 
     def close(self):
         """At shutdown: let subscribers acknowledge what was sent; write the profile."""
-        from rclpy.duration import Duration
-
-        for publisher in (self._command_pub, self._reference_pub, self._signals_pub):
-            publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
+        wait_for_acks([self._command_pub, self._reference_pub, self._signals_pub])
         self.get_logger().info(f'answered {self.answered} states, refused {self._refused}')
         if self.profile_output:
             samples = np.asarray(self._processing_ns, dtype=float) / 1e3

@@ -33,12 +33,11 @@ from ..model import JOINT_NAMES, ArmParameters, warm_up
 from ..plant import Plant, SampleClock
 from ..scenario import SCENARIOS, get_scenario
 from .params import ParameterError, as_float_list, declare
-from .runtime import run
+from .runtime import run, wait_for_acks
 
 CLOCKS = ('realtime', 'lockstep')
 RESEND_AFTER_S = 0.5  # lockstep: re-publish an unanswered state (a lost message)
 PUBLISHER_DEPTH = 1000  # reliable KEEP_LAST drops what a slow subscriber has not acked
-ACK_TIMEOUT_S = 2.0
 
 
 class PlantNode(Node):
@@ -305,13 +304,9 @@ class PlantNode(Node):
             self._duplicates_due += 1
 
     def close(self):
-        """Wait until subscribers (a recorder) have acknowledged every state sent."""
-        from rclpy.duration import Duration
-
-        publishers = [self._state_pub] + ([self._clock_pub] if self.clock_mode == 'lockstep'
-                                          else [])
-        for publisher in publishers:
-            publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
+        """Give subscribers (a recorder) a moment to acknowledge the last states sent."""
+        wait_for_acks([self._state_pub]
+                      + ([self._clock_pub] if self.clock_mode == 'lockstep' else []))
 
 
 def main(args=None):

@@ -33,6 +33,7 @@ import contextlib
 import os
 import signal
 import sys
+import time
 import traceback
 
 import rclpy
@@ -108,6 +109,22 @@ def run(node_factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
                 node.destroy_node()
             rclpy.try_shutdown()
             stop.restore()
+
+
+def wait_for_acks(publishers, budget_s: float = 0.5) -> bool:
+    """Wait, at most ``budget_s`` in all, until every subscriber acknowledged every sample.
+
+    Data reach subscribers long before the acknowledgements come back (Fast DDS learns them
+    from its heartbeats), so this is a short grace period at exit, not a guarantee.
+    """
+    from rclpy.duration import Duration
+
+    deadline = time.monotonic() + budget_s
+    acked = True
+    for publisher in publishers:
+        left = deadline - time.monotonic()
+        acked = left > 0 and publisher.wait_for_all_acked(Duration(seconds=left)) and acked
+    return acked
 
 
 class _StopOnSignal:
