@@ -253,8 +253,8 @@ class PlantNode(Node):
         self._last_clock = Clock()
         self._last_clock.clock.sec, self._last_clock.clock.nanosec = divmod(stamp,
                                                                            1_000_000_000)
+        self._last_state = self._publish_state(stamp)  # first: the loop waits on it
         self._clock_pub.publish(self._last_clock)
-        self._last_state = self._publish_state(stamp)
         self._waiting = True
         self._sent_wall = self._resent_wall = time.monotonic()
 
