@@ -19,24 +19,12 @@ import sys
 import time
 
 from .laws import LAWS
+from .paths import config_file
 from .scenario import SCENARIOS
 
 NODES = ('recorder', 'controller', 'plant')
 CONTROLLER_TOPICS = ('/effort_controller/commands', '/anat_controller/reference',
                      '/anat_controller/signals')
-
-
-def default_config() -> Path:
-    """config/anat.yaml: from the ament index when installed, else from the source tree."""
-    try:
-        from ament_index_python.packages import get_package_share_directory
-
-        installed = Path(get_package_share_directory('anat_control')) / 'config' / 'anat.yaml'
-        if installed.is_file():
-            return installed
-    except Exception:  # not installed through colcon / ament: use the source tree
-        pass
-    return Path(__file__).resolve().parent.parent / 'config' / 'anat.yaml'
 
 
 class Bringup:
@@ -201,7 +189,7 @@ def main(argv=None) -> int:
     parser.add_argument('--config', type=Path, default=None,
                         help='parameters YAML (default: config/anat.yaml of the package)')
     args = parser.parse_args(argv)
-    args.config = (args.config or default_config()).resolve()
+    args.config = (args.config or config_file('anat.yaml')).resolve()
     if not args.config.is_file():
         parser.error(f'--config: no such file {args.config}')
     if not (args.duration > 0 and 1 <= args.rate <= 10000):

@@ -41,6 +41,8 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
+from ..paths import config_file
+
 EXIT_OK = 0
 EXIT_BAD_CONFIGURATION = 2
 
@@ -74,6 +76,7 @@ def run(node_factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
         0 after a signal or ``rclpy.shutdown()``, 2 if the factory raised a ``ValueError``
         (bad parameters). Other exceptions propagate after cleanup.
     """
+    os.environ.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', str(config_file('fastdds.xml')))
     # Our own SIGINT/SIGTERM handling: the context stays valid for ``close()``, which can
     # then still publish and wait for acknowledgements (rclpy's handler shuts it down first).
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -111,11 +114,11 @@ def run(node_factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
             stop.restore()
 
 
-def wait_for_acks(publishers, budget_s: float = 0.5) -> bool:
+def wait_for_acks(publishers, budget_s: float = 2.0) -> bool:
     """Wait, at most ``budget_s`` in all, until every subscriber acknowledged every sample.
 
-    Data reach subscribers long before the acknowledgements come back (Fast DDS learns them
-    from its heartbeats), so this is a short grace period at exit, not a guarantee.
+    With config/fastdds.xml's 50 ms heartbeat this takes milliseconds; it bounds the wait
+    when a subscriber is stalled or gone.
     """
     from rclpy.duration import Duration
 
