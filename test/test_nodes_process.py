@@ -482,12 +482,9 @@ RT_RMS_FACTOR, RT_RMS_SLACK = 4.0, 1e-3
 
 
 def test_realtime_bringup_answers_states_and_tracks_like_offline(nodes, tmp_path):
-    # config/anat.yaml with one change: the controller's state_timeout_s 0.1 -> 0.5 s (the
-    # plant's command timeout). After a timeout the controller restarts its law *and* its
-    # reference at t = 0 (documented), so q_d jumps back by up to 0.5 rad; and a 0.1 s gap
-    # between states (10 periods) happens on this VM: its pauses last 20-300 ms (seen: three
-    # restarts in one 10 s run, RMS 2e-2 rad). Tracking is what is measured here; the
-    # timeout itself is test_controller_stops_commanding_when_states_stop's.
+    # A restart after a state timeout would spoil the tracking measured here (the timeout
+    # itself is test_controller_stops_commanding_when_states_stop's); config/anat.yaml's
+    # 0.5 s rides out this VM's 20-300 ms pauses, and the copy below makes that explicit.
     config = yaml.safe_load(CONFIG.read_text())
     config['anat_controller']['ros__parameters']['state_timeout_s'] = 0.5
     (tmp_path / 'anat.yaml').write_text(yaml.safe_dump(config))
@@ -649,7 +646,7 @@ def test_lockstep_controller_stall_keeps_states_and_answers_paired(nodes):
 
 # --- 4. timeouts -------------------------------------------------------------------------------
 def test_controller_stops_commanding_when_states_stop(nodes):
-    controller = nodes.node('controller', 'controller')  # state_timeout_s 0.1 (config)
+    controller = nodes.node('controller', 'controller', 'state_timeout_s:=0.1')
     probe = nodes.probe('probe', '/effort_controller/commands:Float64MultiArray',
                         '/anat_controller/signals:JointState')
     latencies = []
@@ -682,6 +679,38 @@ def test_controller_stops_commanding_when_states_stop(nodes):
           'SIGINT, SIGKILL of the plant')
     assert controller.stop() == 0, controller.tail()
     assert 'refused 0' in controller.text()
+
+
+def test_best_effort_driver_is_controlled(nodes):
+    # A driver publishing joint_states best effort (sensor-data QoS): the controller's
+    # default best-effort subscription matches it as it matches a reliable one.
+    nodes.node('plant', 'plant', 'qos_reliability:=best_effort')
+    controller = nodes.node('controller', 'controller')
+    probe = nodes.probe('probe', '/anat_controller/signals:JointState')
+    wait_until(lambda: len(probe.messages('/anat_controller/signals')) >= 100,
+               START_TIMEOUT_S, '100 answers to a best-effort driver', watch=[controller])
+    assert controller.stop() == 0, controller.tail()
+    assert 'refused 0' in controller.text()
+
+
+def test_bringup_stops_everything_and_names_the_node_that_died(nodes, tmp_path):
+    out = tmp_path / 'run'
+    proc = nodes.start('bringup', [sys.executable, '-m', 'anat_control.bringup',
+                                   '--out', str(out), '--duration', '60'])
+    wait_until(lambda: 'states recorded (≈ 1' in proc.text(), START_TIMEOUT_S + 10,
+               'bringup running the loop', watch=[proc])
+    # the controller is the child whose command line holds this run's profile path
+    marker = f'profile_output:={out}/logs/profile.json'
+    found = subprocess.run(['pgrep', '-f', marker], capture_output=True, text=True, check=False)
+    pids = [int(p) for p in found.stdout.split()]
+    assert len(pids) == 1, found
+    os.kill(pids[0], signal.SIGKILL)
+    assert proc.wait_exit(30.0) == 1, proc.tail()
+    assert 'controller exited with code -9' in proc.text(), proc.tail()
+    left = subprocess.run(['pgrep', '-f', str(out)], capture_output=True, text=True,
+                          check=False)
+    assert not left.stdout.split(), f'processes left running: {left.stdout}'
+    clean_shared_memory(nodes.env)
 
 
 def test_plant_applies_zero_torque_and_keeps_publishing_when_commands_stop(nodes):
