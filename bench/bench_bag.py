@@ -13,18 +13,24 @@ is reported separately. Target: read_bag >= 1e6 JointState/s.
 from __future__ import annotations
 
 import argparse
-from datetime import datetime, timezone
 import gc
-import json
 import os
 from pathlib import Path
-import platform
 import shutil
-import subprocess
 import sys
 import tempfile
 import time
 
+from common import (
+    git_commit,
+    load_average,
+    machine_info,
+    meets,
+    package_version,
+    percentiles,
+    utc_date,
+    write_json,
+)
 import numpy as np
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
@@ -95,45 +101,23 @@ def read_rosbags(path: Path) -> tuple[float, np.ndarray]:
 
 
 def figure(samples, count, unit='messages/s', target=None) -> dict:
-    rates = count / np.asarray(samples)
-    p10, median, p90 = (float(v) for v in np.percentile(rates, [10, 50, 90]))
+    p10, median, p90 = percentiles(count / np.asarray(samples), 10, 50, 90)
     result = {'unit': unit, 'median': median, 'p10': p10, 'p90': p90,
               'seconds_median': float(np.median(samples)), 'samples': len(samples)}
     if target is not None:
         result['target'] = target
-        result['passed'] = bool(median >= target)
+        result['passed'] = meets(median, target, better='higher')
     return result
 
 
 def machine() -> dict:
-    model = ''
-    try:
-        with open('/proc/cpuinfo') as f:
-            model = next((line.split(':', 1)[1].strip() for line in f
-                          if line.startswith('model name')), '')
-    except OSError:
-        pass
     import mcap
     import rosbags
 
-    return {'platform': platform.platform(), 'machine': platform.machine(), 'cpu_model': model,
-            'cpu_count': os.cpu_count(), 'python': platform.python_version(),
-            'numpy': np.__version__, 'mcap': getattr(mcap, '__version__', _version('mcap')),
-            'rosbags': getattr(rosbags, '__version__', _version('rosbags'))}
-
-
-def _version(package: str) -> str:
-    from importlib.metadata import version
-
-    return version(package)
-
-
-def git_commit() -> str:
-    try:
-        return subprocess.run(['git', 'rev-parse', 'HEAD'], cwd=ROOT, capture_output=True,
-                              text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return ''
+    info = machine_info(affinity=False,
+                        mcap=getattr(mcap, '__version__', package_version('mcap')),
+                        rosbags=getattr(rosbags, '__version__', package_version('rosbags')))
+    return {**info, 'cpu_model': info['cpu_model'] or ''}  # bag.json has '' for an unknown CPU
 
 
 def main(argv=None) -> int:
@@ -196,20 +180,19 @@ def main(argv=None) -> int:
 
     result = {
         'benchmark': 'bag',
-        'date': datetime.now(timezone.utc).isoformat(timespec='seconds'),
-        'git_commit': git_commit(),
+        'date': utc_date(),
+        'git_commit': git_commit() or '',
         'config': {'messages': count, 'message_type': JOINT_STATE, 'joints': len(NAMES),
                    'log_rate_hz': 1e9 / PERIOD_NS, 'compression': 'zstd',
                    'flush_interval_s': 0.5, 'write_repeats': write_repeats,
                    'read_rounds': read_rounds, 'bulk_reads_per_round': bulk_per_round,
                    'bytes_per_message_on_disk': size / count},
         'machine': machine(),
-        'load_average': {'before': list(load_before), 'after': list(os.getloadavg())},
+        'load_average': load_average(load_before),
         'figures': figures,
         'read_speedup_vs_rosbags': ratio,
     }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2) + '\n')
+    write_json(args.out, result)
     print(f'wrote {args.out}')
     return 0 if figures['read_bulk']['passed'] else 1
 

@@ -12,17 +12,14 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 import contextlib
-from datetime import datetime, timezone
 import gc
-import json
 import math
 import os
 from pathlib import Path
-import platform
-import subprocess
 import sys
 import time
 
+from common import format_table, machine_info, meets, percentiles, run_result, write_json
 import numba
 import numpy as np
 
@@ -37,6 +34,8 @@ LAW_TARGET_US = 10.0          # µs per TdeLaw.update, at most
 SIM_TARGET_SPEED = 50.0       # simulated s per wall s, at least
 BATCH_TARGET_SPEED = 2000.0   # simulated plant-s per wall s, at least
 
+TABLE = {'columns': (('median', 10), ('p10', 10), ('p90', 10)), 'name_width': 38,
+         'unit_width': 15, 'target_width': 10}
 FULL = {'law_repeats': 20, 'law_steps': 2000, 'sim_repeats': 7,
         'batch_repeats': 5, 'batch': {64: 20.0, 256: 5.0, 1024: 5.0}}
 QUICK = {'law_repeats': 5, 'law_steps': 500, 'sim_repeats': 2,
@@ -105,14 +104,11 @@ def _wall(fn: Callable[[], object]) -> float:
 def figure(samples, unit: str, target: float | None = None, better: str = 'lower',
            **extra) -> dict:
     """Median, p10 and p90 of samples, and whether the median meets the target."""
-    values = np.asarray(samples, dtype=float)
-    p10, median, p90 = (float(v) for v in np.percentile(values, [10, 50, 90]))
-    passed = None
-    if target is not None:
-        passed = bool(median <= target) if better == 'lower' else bool(median >= target)
+    p10, median, p90 = percentiles(samples, 10, 50, 90)
     return {'unit': unit, 'median': median, 'p10': p10, 'p90': p90,
-            'repeats': int(values.size), 'target': target,
-            'better': better if target is not None else None, 'pass': passed, **extra}
+            'repeats': int(np.size(samples)), 'target': target,
+            'better': better if target is not None else None,
+            'pass': meets(median, target, better), **extra}
 
 
 def recorded_inputs(steps: int) -> tuple[list[tuple], np.ndarray]:
@@ -223,46 +219,14 @@ def bench_batch(cfg: dict) -> dict:
     return figures
 
 
-def machine_info() -> dict:
-    model = None
-    with contextlib.suppress(OSError):
-        for line in Path('/proc/cpuinfo').read_text().splitlines():
-            if line.startswith('model name'):
-                model = line.split(':', 1)[1].strip()
-                break
+def numba_info() -> dict:
+    """numba's version, thread count and threading layer (for the machine description)."""
     try:
         layer = numba.threading_layer()
     except ValueError:  # no parallel region has run yet
         layer = None
-    affinity = len(os.sched_getaffinity(0)) if hasattr(os, 'sched_getaffinity') else None
-    return {'platform': platform.platform(), 'machine': platform.machine(), 'cpu_model': model,
-            'cpu_count': os.cpu_count(), 'cpu_affinity': affinity,
-            'python': platform.python_version(), 'numpy': np.__version__,
-            'numba': numba.__version__, 'numba_threads': numba.get_num_threads(),
+    return {'numba': numba.__version__, 'numba_threads': numba.get_num_threads(),
             'numba_threading_layer': layer}
-
-
-def git_commit() -> str | None:
-    try:
-        out = subprocess.run(['git', 'rev-parse', 'HEAD'], cwd=ROOT, capture_output=True,
-                             text=True, timeout=10, check=True)
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return out.stdout.strip() or None
-
-
-def format_table(figures: dict) -> str:
-    lines = [f'{"figure":<38} {"median":>10} {"p10":>10} {"p90":>10}  {"unit":<15} '
-             f'{"target":>10}  result']
-    for name, f in figures.items():
-        if f['target'] is None:
-            target, verdict = '-', 'info'
-        else:
-            target = ('<= ' if f['better'] == 'lower' else '>= ') + f'{f["target"]:g}'
-            verdict = 'PASS' if f['pass'] else 'FAIL'
-        lines.append(f'{name:<38} {f["median"]:>10.4g} {f["p10"]:>10.4g} {f["p90"]:>10.4g}  '
-                     f'{f["unit"]:<15} {target:>10}  {verdict}')
-    return '\n'.join(lines)
 
 
 def main(argv=None) -> int:
@@ -285,29 +249,18 @@ def main(argv=None) -> int:
     print('batch throughput ...', flush=True)
     figures.update(bench_batch(cfg))
 
-    targeted = [f['pass'] for f in figures.values() if f['target'] is not None]
-    result = {
-        'benchmark': 'core',
-        'date': datetime.now(timezone.utc).isoformat(timespec='seconds'),
-        'git_commit': git_commit(),
-        'quick': args.quick,
-        'config': {**cfg, 'batch': {str(k): v for k, v in cfg['batch'].items()}},
-        'machine': machine_info(),
-        'load_average': {'before': list(load_before), 'after': list(os.getloadavg())},
-        'wall_s': time.perf_counter() - started,
-        'checks': checks,
-        'figures': figures,
-        'all_pass': all(targeted),
-    }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2) + '\n')
+    result = run_result('core', quick=args.quick,
+                        config={**cfg, 'batch': {str(k): v for k, v in cfg['batch'].items()}},
+                        machine=machine_info(**numba_info()), load_before=load_before,
+                        started=started, checks=checks, figures=figures)
+    write_json(args.out, result)
 
     m = result['machine']
     print(f'\n{m["cpu_model"]}, {m["cpu_count"]} CPU(s), numba {m["numba"]} '
           f'({m["numba_threads"]} threads), numpy {m["numpy"]}, python {m["python"]}')
     print(f'NumpyNtsosm vs TdeLaw: max |Δτ| = {checks["law"]["numpy_vs_tdelaw_max_abs_nm"]:.2g}'
           f' N·m over {checks["law"]["steps"]} recorded samples')
-    print(format_table(figures))
+    print(format_table(figures, **TABLE))
     print(f'\n{"all targets met" if result["all_pass"] else "SOME TARGETS MISSED"}; '
           f'{result["wall_s"]:.1f} s; wrote {args.out}')
     return 0

@@ -3,7 +3,7 @@
 Run by hand: ``python bench/bench_ros.py [--quick] [--out bench/results/ros.json]``.
 
 Everything runs as real processes talking over DDS (Fast DDS, shared memory), on a private
-``ROS_DOMAIN_ID`` (claimed with the lock files of ``test/conftest.py``) with
+``ROS_DOMAIN_ID`` (claimed with ``anat_control.domains``, as the tests do) with
 ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``:
 
 1. ``processing_us.*``: the controller's own time per state, message in → command
@@ -36,15 +36,11 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-from datetime import datetime, timezone
-import fcntl
 import gc
-import importlib.metadata
 import json
 import math
 import os
 from pathlib import Path
-import platform
 import re
 import shutil
 import signal
@@ -53,7 +49,18 @@ import sys
 import tempfile
 import time
 
+from common import (
+    format_table,
+    machine_info,
+    meets,
+    package_version,
+    percentiles,
+    run_result,
+    write_json,
+)
 import numpy as np
+
+from anat_control.domains import claim_domain_id
 
 ROOT = Path(__file__).resolve().parent
 REPO = ROOT.parent
@@ -71,6 +78,8 @@ EXECUTORS = ('events', 'single')  # ANAT_EXECUTOR of the controller; events is t
 DEFAULT_EXECUTOR = 'events'
 WARMUP_STATES = 10              # processing samples dropped at the start of each run
 
+TABLE = {'columns': (('median', 10), ('p10', 10), ('p99', 10), ('n', 7)), 'name_width': 44,
+         'unit_width': 14, 'target_width': 14}
 FULL = {'processing_s': 20.0, 'processing_rounds': 2, 'inprocess_s': 10.0,
         'probe_s': {100: 10.0, 1000: 15.0}, 'probe_rounds': 2,
         'lockstep_duration_s': 20.0, 'lockstep_rounds': 3,
@@ -93,41 +102,16 @@ def figure(samples, unit: str, target: float | None = None, stat: str = 'median'
     values = np.asarray(samples, dtype=float)
     if values.size == 0:
         values = np.array([math.nan])
-    p10, median, p90, p99 = (float(v) for v in np.percentile(values, [10, 50, 90, 99]))
+    p10, median, p90, p99 = percentiles(values, 10, 50, 90, 99)
     summary = {'unit': unit, 'median': median, 'p10': p10, 'p90': p90, 'p99': p99,
                'mean': float(values.mean()), 'min': float(values.min()),
                'max': float(values.max()), 'n': int(values.size)}
-    passed = None
-    if target is not None:
-        value = summary[stat]
-        passed = bool(value <= target) if better == 'lower' else bool(value >= target)
     return {**summary, 'target': target, 'target_stat': stat if target is not None else None,
-            'better': better if target is not None else None, 'pass': passed, 'role': role,
-            **extra}
+            'better': better if target is not None else None,
+            'pass': meets(summary[stat], target, better), 'role': role, **extra}
 
 
 # --- processes --------------------------------------------------------------------------
-
-_LOCK_DIR = Path(tempfile.gettempdir()) / 'anat_control_domain_locks'  # as test/conftest.py
-_held_locks = []
-
-
-def claim_domain_id(first: int = 1, last: int = 100) -> int:
-    """Lock and return a ROS_DOMAIN_ID that no test run or other bench holds."""
-    _LOCK_DIR.mkdir(exist_ok=True)
-    start = os.getpid() % (last - first + 1)
-    for offset in range(last - first + 1):
-        domain = first + (start + offset) % (last - first + 1)
-        handle = open(_LOCK_DIR / f'{domain}.lock', 'w')  # noqa: SIM115 (held open)
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            handle.close()
-            continue
-        _held_locks.append(handle)
-        return domain
-    raise RuntimeError(f'no free ROS_DOMAIN_ID between {first} and {last}')
-
 
 class Processes:
     """Node processes started by this bench; whatever is left is stopped at exit."""
@@ -875,57 +859,16 @@ def bench_bag(cfg: dict, work: Path) -> tuple[dict, dict]:
 
 # --- output -----------------------------------------------------------------------------
 
-def _version(distribution: str) -> str | None:
-    try:
-        return importlib.metadata.version(distribution)
-    except importlib.metadata.PackageNotFoundError:
-        return None
-
-
-def machine_info() -> dict:
-    model = None
-    with contextlib.suppress(OSError):
-        for line in Path('/proc/cpuinfo').read_text().splitlines():
-            if line.startswith('model name'):
-                model = line.split(':', 1)[1].strip()
-                break
-    affinity = len(os.sched_getaffinity(0)) if hasattr(os, 'sched_getaffinity') else None
+def ros_versions() -> dict:
+    """rclpy, the RMW in use and the bag libraries (for the machine description)."""
     rmw = os.environ.get('RMW_IMPLEMENTATION')
     with contextlib.suppress(Exception):
         from rclpy.utilities import get_rmw_implementation_identifier
 
         rmw = get_rmw_implementation_identifier()
-    return {'platform': platform.platform(), 'machine': platform.machine(), 'cpu_model': model,
-            'cpu_count': os.cpu_count(), 'cpu_affinity': affinity,
-            'python': platform.python_version(), 'numpy': np.__version__,
-            'rclpy': _version('ros-rclpy') or _version('rclpy'), 'rmw': rmw,
-            'rosbags': _version('rosbags'), 'mcap': _version('mcap'),
-            'numba': _version('numba')}
-
-
-def git_commit() -> str | None:
-    try:
-        out = subprocess.run(['git', 'rev-parse', 'HEAD'], cwd=ROOT, capture_output=True,
-                             text=True, timeout=10, check=True)
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return out.stdout.strip() or None
-
-
-def format_table(figures: dict) -> str:
-    lines = [f'{"figure":<44} {"median":>10} {"p10":>10} {"p99":>10} {"n":>7}  {"unit":<14} '
-             f'{"target":>14}  result']
-    for name, f in figures.items():
-        if f['target'] is None:
-            target, verdict = '-', 'info'
-        else:
-            sign = '<= ' if f['better'] == 'lower' else '>= '
-            target = f'{f["target_stat"]} {sign}{f["target"]:g}'
-            verdict = ('PASS' if f['pass'] else 'FAIL') + \
-                (' (comparison)' if f['role'] == 'comparison' else '')
-        lines.append(f'{name:<44} {f["median"]:>10.4g} {f["p10"]:>10.4g} {f["p99"]:>10.4g} '
-                     f'{f["n"]:>7}  {f["unit"]:<14} {target:>14}  {verdict}')
-    return '\n'.join(lines)
+    return {'rclpy': package_version('ros-rclpy') or package_version('rclpy'), 'rmw': rmw,
+            'rosbags': package_version('rosbags'), 'mcap': package_version('mcap'),
+            'numba': package_version('numba')}
 
 
 def ros_environment(work: Path) -> dict:
@@ -980,28 +923,16 @@ def main(argv=None) -> int:
         if not args.keep:
             shutil.rmtree(work, ignore_errors=True)
 
-    targeted = [f['pass'] for f in figures.values()
-                if f['target'] is not None and f['role'] == 'default']
-    result = {
-        'benchmark': 'ros',
-        'date': datetime.now(timezone.utc).isoformat(timespec='seconds'),
-        'git_commit': git_commit(),
-        'quick': args.quick,
-        'config': {**cfg, 'probe_s': {str(k): v for k, v in cfg['probe_s'].items()}},
-        'machine': machine_info(),
-        'load_average': {'before': list(load_before), 'after': list(os.getloadavg())},
-        'wall_s': time.perf_counter() - started,
-        'checks': checks,
-        'figures': figures,
-        'all_pass': all(targeted),
-    }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2) + '\n')
+    result = run_result('ros', quick=args.quick,
+                        config={**cfg, 'probe_s': {str(k): v for k, v in cfg['probe_s'].items()}},
+                        machine=machine_info(**ros_versions()), load_before=load_before,
+                        started=started, checks=checks, figures=figures)
+    write_json(args.out, result)
 
     m = result['machine']
     print(f'\n{m["cpu_model"]}, {m["cpu_count"]} CPU(s), python {m["python"]}, rclpy '
           f'{m["rclpy"]} ({m["rmw"]}), load {load_before[0]:.2f} -> {os.getloadavg()[0]:.2f}')
-    print(format_table(figures))
+    print(format_table(figures, **TABLE))
     print(f'\n{"all targets met" if result["all_pass"] else "SOME TARGETS MISSED"} (default '
           f'configuration); {result["wall_s"]:.1f} s; wrote {args.out}'
           + (f'; kept {work}' if args.keep else ''))

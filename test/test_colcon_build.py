@@ -12,9 +12,10 @@ import os
 from pathlib import Path
 import re
 import shutil
-import signal
 import subprocess
 import sys
+
+from ros_helpers import stop
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = 'anat_control'
@@ -36,17 +37,6 @@ def _copy_package(destination: Path) -> None:
 
 def _prepend(path: Path | str, rest: str | None) -> str:
     return str(path) + (os.pathsep + rest if rest else '')
-
-
-def _stop(process: subprocess.Popen, timeout_s: float = 10.0) -> int:
-    if process.poll() is None:
-        process.send_signal(signal.SIGINT)
-        try:
-            process.wait(timeout_s)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
-    return process.returncode
 
 
 def test_colcon_build_installs_runnable_nodes(tmp_path, ros_env):
@@ -105,7 +95,7 @@ def test_colcon_build_installs_runnable_nodes(tmp_path, ros_env):
                  '-p', 'duration_s:=2.0'],
                 cwd=tmp_path, env=env, stdout=log, stderr=subprocess.STDOUT, timeout=45)
     finally:
-        controller_code = _stop(controller)
+        controller_code = stop(controller)
     plant_text = plant_log.read_text()
     controller_text = controller_log.read_text()
     assert plant.returncode == 0, plant_text
