@@ -47,8 +47,18 @@ class Bringup:
         else:
             ros += ['-p', f'rate_hz:={float(a.rate)}', '-p', f'duration_s:={float(a.duration)}',
                     '-p', f'scenario:={a.scenario}', '-p', 'start_subscribers:=2',
+                    '-p', f'start_clock_subscribers:={int(self.records_clock())}',
                     '-p', f'clock:={"lockstep" if a.lockstep else "realtime"}']
         return [sys.executable, '-m', f'anat_control.nodes.{node}', *ros]
+
+    def records_clock(self) -> bool:
+        """Whether the config's recorder records /clock (then the plant waits for it)."""
+        import yaml
+
+        with open(self.args.config) as handle:
+            config = yaml.safe_load(handle) or {}
+        topics = config.get('recorder', {}).get('ros__parameters', {}).get('topics')
+        return topics is None or '/clock' in topics  # None: the recorder's defaults
 
     def start(self, node: str):
         log = open(self.logs / f'{node}.log', 'w')  # noqa: SIM115 (closed with the process)

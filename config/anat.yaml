@@ -13,6 +13,7 @@ plant:
     start_on_first_command: true
     qos_reliability: reliable
     start_subscribers: 1       # publish nothing until joint_states has this many subscribers
+    start_clock_subscribers: 0 # lockstep: and until /clock has this many
     disturbance_scale: 1.0     # eq. (31)
     payload_mass: 0.0
     viscous_friction: [0.0, 0.0, 0.0]

@@ -541,7 +541,7 @@ def run_lockstep(nodes: Nodes, tag: str, *plant_params: str, duration_s: float =
     # Two joint_states subscribers: the plant starts when both the controller and the
     # recorder listen (and the recorder listens to /clock).
     plant = nodes.node(f'plant_{tag}', 'plant', 'clock:=lockstep', f'duration_s:={duration_s}',
-                       'start_subscribers:=2', *plant_params)
+                       'start_subscribers:=2', 'start_clock_subscribers:=1', *plant_params)
     wait_until(lambda: not plant.alive(), START_TIMEOUT_S + 30, f'the {tag} plant to finish',
                watch=[recorder, controller])
     assert plant.popen.returncode == 0, plant.tail()
@@ -585,7 +585,7 @@ def test_lockstep_recording_survives_a_stalled_recorder(nodes):
     wait_until(lambda: recorder_listens_to_controller(recorder), START_TIMEOUT_S,
                "the recorder's subscriptions to the controller", watch=[recorder, controller])
     plant = nodes.node('plant', 'plant', 'clock:=lockstep', 'duration_s:=5.0',
-                       'start_subscribers:=2')
+                       'start_subscribers:=2', 'start_clock_subscribers:=1')
     wait_until(lambda: 'subscribed /clock (' in recorder.text(), START_TIMEOUT_S,
                'the recorder subscribing /clock', watch=[recorder, controller, plant])
     recorder.send(signal.SIGSTOP)
@@ -615,7 +615,7 @@ def test_lockstep_controller_stall_keeps_states_and_answers_paired(nodes):
     wait_until(lambda: recorder_listens_to_controller(recorder), START_TIMEOUT_S,
                "the recorder's subscriptions to the controller", watch=[recorder, controller])
     plant = nodes.node('plant', 'plant', 'clock:=lockstep', 'duration_s:=30.0',
-                       'start_subscribers:=2')
+                       'start_subscribers:=2', 'start_clock_subscribers:=1')
     wait_until(lambda: len(probe.messages('/anat_controller/signals')) >= 20, START_TIMEOUT_S,
                'the lockstep loop running', watch=[recorder, controller, plant])
     controller.send(signal.SIGSTOP)

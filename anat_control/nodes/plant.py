@@ -102,8 +102,12 @@ class PlantNode(Node):
             'realtime: hold the arm still (brakes) until the first command arrives', **ro)
         self.start_subscribers = declare(
             self, 'start_subscribers', 1,
-            'publish nothing until joint_states has this many subscribers (in lockstep, '
-            'and /clock one if > 1), so that a recorder misses no state', **ro)
+            'publish nothing until joint_states has this many subscribers, so that a '
+            'recorder misses no state', **ro)
+        self.start_clock_subscribers = declare(
+            self, 'start_clock_subscribers', 0,
+            'lockstep: also wait until /clock has this many subscribers (a recorder of it)',
+            **ro)
         self.qos_reliability = declare(self, 'qos_reliability', 'reliable',
                                        'joint_states reliability: reliable or best_effort', **ro)
         values = dict(
@@ -217,10 +221,9 @@ class PlantNode(Node):
             self._integrated_ns = now_ns
 
     def _listened_to(self) -> bool:
-        wanted = self.start_subscribers
-        return self._state_pub.get_subscription_count() >= wanted and (
-            wanted < 2 or self.clock_mode != 'lockstep'
-            or self._clock_pub.get_subscription_count() >= 1)
+        return self._state_pub.get_subscription_count() >= self.start_subscribers and (
+            self.clock_mode != 'lockstep'
+            or self._clock_pub.get_subscription_count() >= self.start_clock_subscribers)
 
     def _on_tick(self):
         if self.states_published == 0 and not self._listened_to():
