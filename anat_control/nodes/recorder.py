@@ -221,8 +221,8 @@ class Recorder(Node):
         self._bag.close()
         counts = self._bag.counts
         summary = ', '.join(f'{t}: {n}' for t, n in counts.items()) or 'no topics seen'
-        # After SIGINT the context is already shut down: the node's logger would also try
-        # /rosout and complain. A child logger name has no /rosout publisher.
+        # A child logger: close() also runs after a failed start or a callback's exception,
+        # when /rosout may be gone; this one logs to the console and file only.
         rclpy.logging.get_logger(f'{self.get_name()}.bag').info(
             f'bag {self._bag.path} closed, {self._bag.message_count} messages ({summary})')
 
