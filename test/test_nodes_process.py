@@ -530,8 +530,9 @@ def test_realtime_bringup_answers_states_and_tracks_like_offline(nodes, tmp_path
 
 
 # --- 3. joint order and extra joints ---------------------------------------------------------
-def run_lockstep(nodes: Nodes, tag: str, *plant_params: str, duration_s: float = 5.0):
-    """Recorder + controller + lockstep plant (no bringup); returns the bag's contents."""
+def start_recorded_lockstep(nodes: Nodes, tag: str, duration_s: float, *plant_params: str):
+    """Recorder, controller, then a lockstep plant (no bringup): (recorder, controller,
+    plant, bag directory)."""
     bag = nodes.directory / f'bag_{tag}'
     recorder = nodes.node(f'recorder_{tag}', 'recorder', f'output:={bag}')
     controller = nodes.node(f'controller_{tag}', 'controller', 'state_qos:=reliable',
@@ -542,6 +543,13 @@ def run_lockstep(nodes: Nodes, tag: str, *plant_params: str, duration_s: float =
     # recorder listen (and the recorder listens to /clock).
     plant = nodes.node(f'plant_{tag}', 'plant', 'clock:=lockstep', f'duration_s:={duration_s}',
                        'start_subscribers:=2', 'start_clock_subscribers:=1', *plant_params)
+    return recorder, controller, plant, bag
+
+
+def run_lockstep(nodes: Nodes, tag: str, *plant_params: str, duration_s: float = 5.0):
+    """A whole recorded lockstep run; returns the bag's contents."""
+    recorder, controller, plant, bag = start_recorded_lockstep(nodes, tag, duration_s,
+                                                               *plant_params)
     wait_until(lambda: not plant.alive(), START_TIMEOUT_S + 30, f'the {tag} plant to finish',
                watch=[recorder, controller])
     assert plant.popen.returncode == 0, plant.tail()
@@ -578,14 +586,7 @@ def test_lockstep_recording_survives_a_stalled_recorder(nodes):
     # A recorder that stops for 0.3 s (SIGSTOP: a disk stall, a GC pause, CPU contention)
     # while the lockstep loop runs must still get every message: nothing forces the loop to
     # outrun it, and bringup's lockstep promise is a complete, repeatable bag.
-    bag = nodes.directory / 'bag'
-    recorder = nodes.node('recorder', 'recorder', f'output:={bag}')
-    controller = nodes.node('controller', 'controller', 'state_qos:=reliable',
-                            'state_timeout_s:=0.0')
-    wait_until(lambda: recorder_listens_to_controller(recorder), START_TIMEOUT_S,
-               "the recorder's subscriptions to the controller", watch=[recorder, controller])
-    plant = nodes.node('plant', 'plant', 'clock:=lockstep', 'duration_s:=5.0',
-                       'start_subscribers:=2', 'start_clock_subscribers:=1')
+    recorder, controller, plant, bag = start_recorded_lockstep(nodes, 'stall', 5.0)
     wait_until(lambda: 'subscribed /clock (' in recorder.text(), START_TIMEOUT_S,
                'the recorder subscribing /clock', watch=[recorder, controller, plant])
     recorder.send(signal.SIGSTOP)
@@ -607,15 +608,8 @@ def test_lockstep_controller_stall_keeps_states_and_answers_paired(nodes):
     # state; the copy of the answer is dropped, so every state is answered by its own
     # command: effort of state j+1 (the torque applied over [t_j, t_j+1]) == the tau the
     # controller sent in answer to state j.
-    bag = nodes.directory / 'bag'
-    recorder = nodes.node('recorder', 'recorder', f'output:={bag}')
-    controller = nodes.node('controller', 'controller', 'state_qos:=reliable',
-                            'state_timeout_s:=0.0')
     probe = nodes.probe('probe', '/anat_controller/signals:JointState')
-    wait_until(lambda: recorder_listens_to_controller(recorder), START_TIMEOUT_S,
-               "the recorder's subscriptions to the controller", watch=[recorder, controller])
-    plant = nodes.node('plant', 'plant', 'clock:=lockstep', 'duration_s:=30.0',
-                       'start_subscribers:=2', 'start_clock_subscribers:=1')
+    recorder, controller, plant, bag = start_recorded_lockstep(nodes, 'stall', 30.0)
     wait_until(lambda: len(probe.messages('/anat_controller/signals')) >= 20, START_TIMEOUT_S,
                'the lockstep loop running', watch=[recorder, controller, plant])
     controller.send(signal.SIGSTOP)
