@@ -785,6 +785,44 @@ def joint_state(stamp_s, names, position, velocity):
             'velocity': velocity}
 
 
+BAD_COMMANDS_SCRIPT = r'''
+"""Publish malformed effort commands once the plant listens, then good zero ones."""
+import math
+import time
+
+import rclpy
+from std_msgs.msg import Float64MultiArray
+
+rclpy.init()
+node = rclpy.create_node('bad_commander')
+publisher = node.create_publisher(Float64MultiArray, '/effort_controller/commands', 10)
+deadline = time.monotonic() + 30.0
+while publisher.get_subscription_count() < 1 and time.monotonic() < deadline:
+    rclpy.spin_once(node, timeout_sec=0.05)
+for data in ([math.nan, 0.0, 0.0], [1.0, 2.0], [math.inf, 1.0, 1.0, 1.0], [0.0, 0.0, 0.0]):
+    publisher.publish(Float64MultiArray(data=data))
+    time.sleep(0.05)  # pacing, not synchronisation: the test waits on the plant's log
+time.sleep(0.5)
+node.destroy_node()
+rclpy.try_shutdown()
+'''
+
+
+def test_plant_refuses_malformed_commands_and_stays_finite(nodes):
+    plant = nodes.node('plant', 'plant', 'start_on_first_command:=false')
+    probe = nodes.probe('probe', '/joint_states:JointState')
+    nodes.script('bad_commander', BAD_COMMANDS_SCRIPT)
+    wait_until(lambda: len(plant.events('command refused')) >= 1, START_TIMEOUT_S,
+               'the plant refusing a malformed command', watch=[plant])
+    started = time.time()
+    wait_until(lambda: len(probe.messages('/joint_states', since=started)) >= 50, 10.0,
+               'states after the bad commands', watch=[plant])
+    states = probe.messages('/joint_states')
+    assert all(math.isfinite(v) for m in states for v in m['position'] + m['effort'])
+    assert 'need 3 finite efforts' in plant.text()
+    assert plant.stop() == 0, plant.tail()
+
+
 def test_controller_refuses_bad_states_and_answers_good_ones(nodes, tmp_path):
     # Valid states: the offline run's samples 0..39, stamped from 2 s on, in varying joint
     # orders, one with a NaN on an extra (uncontrolled) joint. The bad states between them

@@ -155,6 +155,7 @@ class PlantNode(Node):
             raise ParameterError(f"parameter 'publish_order' must name every joint once "
                                  f'(missing {missing}), got {names}')
         self._names = names
+        self._joints = list(joints)
         self._joint_slots = np.array([names.index(j) for j in joints])
         try:
             scenario = preset.replace(control_period=1.0 / self.rate_hz,
@@ -189,7 +190,7 @@ class PlantNode(Node):
             self._rejected += 1
             self.get_logger().warning(
                 f'command refused ({self._rejected} so far): need 3 finite efforts in the '
-                f'order {self._names_of_joints()}, got '
+                f'order {self._joints}, got '
                 f'{list(msg.data)}', throttle_duration_sec=1.0)
             return
         self._last_command_wall = time.monotonic()
@@ -209,9 +210,6 @@ class PlantNode(Node):
             self._integrate_to(now_ns)  # the old torque acted until this moment
         self._command = data
         self._commanded = True
-
-    def _names_of_joints(self):
-        return [self._names[i] for i in self._joint_slots]
 
     # --- realtime -----------------------------------------------------------------------
     def _integrate_to(self, now_ns: int):
