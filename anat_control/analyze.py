@@ -42,11 +42,12 @@ def _rows_by_name(topic, names):
 
 def _rows_with_stamps(stamps, wanted):
     """Row of ``stamps`` equal to each of ``wanted`` (the last such row), or −1."""
+    if stamps.size == 0:
+        return np.full(wanted.shape, -1)
     order = np.argsort(stamps, kind='stable')
     ordered = stamps[order]
     at = np.clip(np.searchsorted(ordered, wanted, side='right') - 1, 0, None)
-    found = ordered[at] == wanted if ordered.size else np.zeros(wanted.shape, bool)
-    return np.where(found, order[at] if ordered.size else -1, -1)
+    return np.where(ordered[at] == wanted, order[at], -1)
 
 
 def trace_from_bag(bag, law: str = 'ntsosm', settings: dict | None = None) -> Trace:

@@ -137,7 +137,7 @@ class ControllerNode(Node):
         if not self.state_timeout_s >= 0:
             raise ParameterError("parameter 'state_timeout_s' must be >= 0")
         try:
-            self.law = make_law(self._settings_from(values), n_joints=n)
+            self.law = make_law(LawSettings.from_dict(self._law_values(values)), n_joints=n)
         except ValueError as error:
             raise ParameterError(f'parameter refused: {error}') from error
 
@@ -168,12 +168,14 @@ class ControllerNode(Node):
         return reference
 
     @staticmethod
-    def _settings_from(values: dict) -> LawSettings:
-        values = dict(values)
-        limits = values['effort_limits']
-        values['effort_limits'] = [math.inf if v == 0 else v for v in limits] \
-            if isinstance(limits, list) else (math.inf if limits == 0 else limits)
-        return LawSettings.from_dict(values)
+    def _law_values(values: dict) -> dict:
+        """Parameter values in LawSettings' terms: an effort limit of 0 means none (inf)."""
+        limits = values.get('effort_limits')
+        if limits is None:
+            return values
+        unlimited = [math.inf if v == 0 else v for v in np.atleast_1d(limits).tolist()]
+        return {**values, 'effort_limits': unlimited if isinstance(limits, list)
+                else unlimited[0]}
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:
         changes = {}
@@ -187,11 +189,8 @@ class ControllerNode(Node):
                 changes[parameter.name] = parameter.value
         if not changes:
             return SetParametersResult(successful=True)
-        current = self.law.settings.to_dict()
-        current['effort_limits'] = [0.0 if math.isinf(v) else v
-                                    for v in np.atleast_1d(current['effort_limits'])]
         try:
-            self.law.configure(self._settings_from({**current, **changes}))
+            self.law.configure(self.law.settings.replace(**self._law_values(changes)))
         except (ValueError, TypeError) as error:
             return SetParametersResult(successful=False, reason=str(error))
         self.get_logger().info(f'gains changed: {changes}')
