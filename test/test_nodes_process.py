@@ -366,6 +366,15 @@ def hold(duration_s: float, watch) -> None:
         time.sleep(0.05)
 
 
+def stall(proc: Proc, duration_s: float, watch) -> None:
+    """Freeze ``proc`` (SIGSTOP) for ``duration_s``, as a disk stall or a VM pause would."""
+    proc.send(signal.SIGSTOP)
+    try:
+        hold(duration_s, watch=watch)
+    finally:
+        proc.send(signal.SIGCONT)
+
+
 def count_in_log(proc: Proc, pattern: str) -> int:
     found = re.findall(pattern, proc.text())
     assert len(found) == 1, f'{pattern!r} in {proc.log_path}: {found}\n{proc.tail()}'
@@ -589,11 +598,7 @@ def test_lockstep_recording_survives_a_stalled_recorder(nodes):
     recorder, controller, plant, bag = start_recorded_lockstep(nodes, 'stall', 5.0)
     wait_until(lambda: 'subscribed /clock (' in recorder.text(), START_TIMEOUT_S,
                'the recorder subscribing /clock', watch=[recorder, controller, plant])
-    recorder.send(signal.SIGSTOP)
-    try:
-        hold(0.3, watch=[controller])  # the stall being tested
-    finally:
-        recorder.send(signal.SIGCONT)
+    stall(recorder, 0.3, watch=[controller])  # the stall being tested
     wait_until(lambda: not plant.alive(), 60.0, 'the plant to finish',
                watch=[recorder, controller])
     assert plant.popen.returncode == 0
@@ -612,11 +617,7 @@ def test_lockstep_controller_stall_keeps_states_and_answers_paired(nodes):
     recorder, controller, plant, bag = start_recorded_lockstep(nodes, 'stall', 30.0)
     wait_until(lambda: len(probe.messages('/anat_controller/signals')) >= 20, START_TIMEOUT_S,
                'the lockstep loop running', watch=[recorder, controller, plant])
-    controller.send(signal.SIGSTOP)
-    try:
-        hold(0.8, watch=[plant])  # the stall being tested
-    finally:
-        controller.send(signal.SIGCONT)
+    stall(controller, 0.8, watch=[plant])  # the stall being tested
     resumed = time.time()
     wait_until(lambda: plant.events('commands are back', since=resumed - 1.0), 10.0,
                'the plant taking commands again', watch=[plant, controller])
