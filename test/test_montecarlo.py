@@ -9,6 +9,7 @@ from anat_control.analysis import metrics
 from anat_control.arms.anat3 import ArmParameters, rk4_hold, rk4_hold_unrolled
 from anat_control.configuration import arm_file, offline_run
 from anat_control.laws import LAWS, LawSettings
+from anat_control.laws.tde import MAX_DELAY_SAMPLES
 from anat_control.sim import montecarlo
 from anat_control.sim.montecarlo import (
     CHUNK,
@@ -86,6 +87,25 @@ def test_compiled_loop_matches_the_plant_loop_with_a_delay(law):
                                    rtol=1e-11, err_msg=name)
 
 
+@pytest.mark.parametrize('options', [
+    {'tde_torque': 'delayed', 'command_delay_samples': 2},
+    {'tde_torque': 'measured', 'command_delay_samples': 2, 'delay_compensation': 'predict'},
+])
+def test_compiled_loop_matches_the_plant_loop_with_the_delay_options(options):
+    """A two-sample actuation delay with the TDE taking the torque that acted (the command
+    two samples back, or the plant's applied torque as a driver reports it), and the state
+    prediction: the compiled loop against run_one, bit for bit in the metrics."""
+    scenario = get_scenario('paper', duration=2.0)
+    settings = LawSettings(**options)
+    specs = [RunSpec(delay_samples=2, noise_q_std=1e-4, seed=3), PERTURBED]
+    compiled = run_specs(scenario, settings, specs, settle_time_s=SETTLE)
+    looped = run_specs(scenario, settings, specs, settle_time_s=SETTLE, method='loop')
+    assert compiled.finite.all() and looped.finite.all()
+    for name in RunMetrics.ARRAYS:
+        np.testing.assert_allclose(getattr(compiled, name), getattr(looped, name),
+                                   rtol=1e-11, err_msg=name)
+
+
 def test_a_divergent_run_is_a_result_not_an_exception():
     """The paper's M̄ with a one-sample delay diverges on ANAT-3 (the TDE loop's gain r up
     to 1.26 is too much once the torque acts a sample late)."""
@@ -139,7 +159,7 @@ def test_monte_carlo_set_is_seeded_and_takes_ranges():
 
 def test_spec_checks_and_how_it_adds_to_the_scenario():
     with pytest.raises(ValueError, match='delay_samples'):
-        RunSpec(delay_samples=2)
+        RunSpec(delay_samples=MAX_DELAY_SAMPLES + 1)
     with pytest.raises(ValueError, match='noise_q_std'):
         RunSpec(noise_q_std=-1.0)
     with pytest.raises(ValueError, match='viscous_friction'):

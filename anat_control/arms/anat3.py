@@ -412,6 +412,13 @@ class Anat3Arm(ArmModel):
             values = params.to_dict()
             values.update(payload_mass=perturbation.payload_mass,
                           viscous_friction=tuple(viscous), coulomb_friction=tuple(coulomb))
+            scales = np.full(N_JOINTS, perturbation.mass_scale)
+            scales[list(perturbation.wrist_joints(N_JOINTS))] *= perturbation.wrist_inertia_scale
+            values.update(link_masses=tuple(np.multiply(values['link_masses'], scales)),
+                          axial_inertia=tuple(np.multiply(values['axial_inertia'], scales)))
+            armature = perturbation.armature_values(N_JOINTS)
+            if armature is not None:
+                values.update(armature=tuple(armature))
             params = ArmParameters(**values)
         if not (math.isfinite(max_step) and max_step > 0):
             raise ValueError(f'max_step must be > 0 s, got {max_step!r}')

@@ -45,16 +45,46 @@ class ArmPerturbation:
     payload_mass : kg, a point mass at the tip (the last link's tool point).
     viscous_friction : N·m·s/rad, one number or one per joint, added to the model's damping.
     coulomb_friction : N·m, one number or one per joint, added to the model's friction.
+    armature : kg·m², None (the model's) or one number or one per joint: the reflected rotor
+        inertia of each joint, *replacing* the model's (no vendor publishes it; an ideal
+        link-side torque interface is armature 0).
+    mass_scale : multiplies the mass and the inertia tensor of every link (1 = the model).
+    wrist_inertia_scale : multiplies, on top of ``mass_scale``, the mass and inertia of the
+        links the wrist moves (those moved by the last three joints; by the last joint on an
+        arm of fewer than six): a similar arm with lighter or heavier wrists.
     """
 
     payload_mass: float = 0.0
     viscous_friction: object = 0.0
     coulomb_friction: object = 0.0
+    armature: object = None
+    mass_scale: float = 1.0
+    wrist_inertia_scale: float = 1.0
 
     def __post_init__(self):
         if not (math.isfinite(self.payload_mass) and self.payload_mass >= 0):
             raise ValueError(f'payload_mass must be a finite number >= 0 kg, '
                              f'got {self.payload_mass!r}')
+        for name in ('mass_scale', 'wrist_inertia_scale'):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f'{name} must be a finite number > 0, got {value!r}')
+        if isinstance(self.armature, list):
+            object.__setattr__(self, 'armature', tuple(self.armature))
+
+    def armature_values(self, n: int) -> np.ndarray | None:
+        """The armature per joint (validated for n joints), or None to keep the model's."""
+        return None if self.armature is None else per_joint_array('armature', self.armature, n)
+
+    def wrist_joints(self, n: int) -> range:
+        """The joints whose links ``wrist_inertia_scale`` scales: the last three (last one
+        below six joints)."""
+        return range(n - 3, n) if n >= 6 else range(n - 1, n)
+
+    @property
+    def changes_inertia(self) -> bool:
+        return self.armature is not None or self.mass_scale != 1.0 \
+            or self.wrist_inertia_scale != 1.0
 
     def friction(self, n: int) -> tuple[np.ndarray, np.ndarray]:
         """(viscous, Coulomb) per joint, validated for n joints."""
@@ -67,8 +97,8 @@ class ArmPerturbation:
         return cls(**values)
 
     def to_dict(self) -> dict:
-        return {k: (np.asarray(v).tolist() if not isinstance(v, (int, float)) else v)
-                for k, v in asdict(self).items()}
+        return {k: (np.asarray(v).tolist() if not isinstance(v, (int, float, type(None)))
+                    else v) for k, v in asdict(self).items()}
 
 
 class ArmModel(abc.ABC):

@@ -215,9 +215,12 @@ class MujocoArm(ArmModel):
         self._data = mujoco.MjData(model)
         self._scratch = mujoco.MjData(model)  # for M(q) and G(q), leaves the state alone
         self.payload_body, self.payload_point = self._tool_point(model)
+        if perturbation.changes_inertia:
+            self._scale_inertia(model, perturbation)
         if perturbation.payload_mass > 0:
             self._add_point_mass(model, self.payload_body, self.payload_point,
                                  perturbation.payload_mass)
+        if perturbation.changes_inertia or perturbation.payload_mass > 0:
             mujoco.mj_setConst(model, self._data)
         self._mass_buffer = np.zeros((n, n))
         start = next(iter(self.keyframes.values()), np.zeros(n))
@@ -340,6 +343,23 @@ class MujocoArm(ArmModel):
         rotation = data.xmat[body].reshape(3, 3)
         return body, rotation.T @ (world - data.xpos[body])
 
+    def _scale_inertia(self, model: mujoco.MjModel, perturbation: ArmPerturbation) -> None:
+        """The perturbation's armature and link mass/inertia scales, in the compiled model."""
+        n = self.n_joints
+        armature = perturbation.armature_values(n)
+        if armature is not None:
+            model.dof_armature[:] = armature
+        wrist = {int(model.jnt_dofadr[j]) for j in perturbation.wrist_joints(n)}
+        for body in range(1, model.nbody):
+            moving = self._moving_ancestor(model, body)
+            if moving == 0:
+                continue  # fixed to the world: moves with no joint
+            scale = perturbation.mass_scale
+            if int(model.body_dofadr[moving]) in wrist:
+                scale *= perturbation.wrist_inertia_scale
+            model.body_mass[body] *= scale
+            model.body_inertia[body] *= scale
+
     @staticmethod
     def _add_point_mass(model: mujoco.MjModel, body: int, point: np.ndarray,
                         mass: float) -> None:
@@ -453,7 +473,13 @@ class MujocoArm(ArmModel):
     def mass_matrix(self, q) -> np.ndarray:
         """M(q) (n, n) including armature (Property 1), from ``mj_fullM``; the arm's own state
         is not touched."""
-        scratch = self._at(q)
+        scratch = self._scratch
+        scratch.qpos[:] = self._joint_vector('q', q)
+        # Only what M needs (positions, then the composite rigid bodies): a seventh of the
+        # cost of mj_forward, for an M̄ taken from the model at every sample.
+        mujoco.mj_kinematics(self._model, scratch)
+        mujoco.mj_comPos(self._model, scratch)
+        mujoco.mj_crb(self._model, scratch)
         mujoco.mj_fullM(self._model, scratch, self._mass_buffer)
         return self._mass_buffer.copy()
 

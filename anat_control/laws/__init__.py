@@ -28,6 +28,7 @@ from ..settings import check_known_keys
 from . import tde
 from .ntsosm import INTEGRATION_CONSTANTS
 from .registry import LAW_MODULES, LAW_PARAMETERS, LAWS, get_law
+from .supervisor import Supervisor
 from .tde import ACCEL_ESTIMATES, BAD_INPUT, BAD_OUTPUT, BAD_STEP, OK, SIGNALS
 
 __all__ = ['ACCEL_ESTIMATES', 'BAD_INPUT', 'BAD_OUTPUT', 'BAD_STEP', 'INTEGRATION_CONSTANTS',
@@ -99,7 +100,7 @@ def _settings_doc() -> str:
     return '\n'.join(lines)
 
 
-_FIELD_TYPES = {'per_joint': object, 'float': float, 'str': str}
+_FIELD_TYPES = {'per_joint': object, 'float': float, 'int': int, 'str': str}
 LawSettings = make_dataclass(
     'LawSettings',
     [(p.name, _FIELD_TYPES[p.type], field(default=p.default)) for p in LAW_PARAMETERS],
@@ -120,6 +121,10 @@ class TdeLaw:
     n_joints : int
     batch : int, optional
         Number of arms stepped together; inputs then have shape (batch, n).
+    inertia_model : callable, optional
+        ``q -> M(q)`` (n, n) of the arm's model (an :class:`~anat_control.arms.base.ArmModel`'s
+        ``mass_matrix``), needed for ``m_bar_source`` ``model``: M̄ is then
+        ``m_bar_model_scale · diag(M(q_k))`` at every sample.
 
     Notes
     -----
@@ -127,7 +132,8 @@ class TdeLaw:
     sample), so pass times relative to a nearby origin to keep float precision.
     """
 
-    def __init__(self, settings: LawSettings, n_joints: int, batch: int | None = None):
+    def __init__(self, settings: LawSettings, n_joints: int, batch: int | None = None,
+                 inertia_model=None):
         if int(n_joints) < 1:
             raise ValueError(f'n_joints must be >= 1, got {n_joints!r}')
         if batch is not None and int(batch) < 1:
@@ -136,6 +142,8 @@ class TdeLaw:
         self.batch = batch
         self._lead = () if batch is None else (int(batch),)
         self._settings = None
+        self.inertia_model = inertia_model
+        self.supervisor: Supervisor | None = None
         self.configure(settings)
 
     @property
@@ -158,6 +166,11 @@ class TdeLaw:
         """
         gains, scalars = settings.arrays(self.n_joints)
         law = get_law(settings.law)
+        if settings.m_bar_source == 'model' and self.inertia_model is None:
+            raise ValueError('m_bar_source model needs the arm model (inertia_model): give the '
+                             'controller a model_file or robot_description')
+        if settings.supervisor != 'off' and self.batch is not None:
+            raise ValueError('the supervisor runs on a single arm, not a batch')
         changed_law = self._settings is None or settings.law != self._settings.law
         self._settings, self._gains, self._scalars = settings, gains, scalars
         if changed_law:
@@ -168,15 +181,56 @@ class TdeLaw:
             self._out = np.full(self._lead + (len(law.OUT), self.n_joints), math.nan)
             self._status = np.zeros(self._lead or (1,), dtype=np.int64)
             self._tau = self._out[..., tde.OUT.tau, :]  # a view: the torques of the sample
+        if settings.supervisor == 'off':
+            self.supervisor = None
+        elif self.supervisor is None:
+            self.supervisor = Supervisor(settings, self.n_joints)
+        else:
+            self.supervisor.configure(settings)
+        self._from_model = settings.m_bar_source == 'model'
+        self._model_scale = float(settings.m_bar_model_scale)
+        self._delay = int(settings.command_delay_samples)
+        self._tde_torque = settings.tde_torque
 
     def reset(self) -> None:
-        """Forget every past sample: the next one is a first sample again."""
+        """Forget every past sample: the next one is a first sample again (a supervisor
+        keeps the M̄ it lowered)."""
         self._state[...] = 0.0
         self._clock[...] = 0.0
         self._out[...] = math.nan
+        if self.supervisor is not None:
+            self.supervisor.reset()
 
-    def update(self, t, q, dq, q_d, dq_d, ddq_d) -> np.ndarray:
+    def _acted(self) -> np.ndarray:
+        """The torque eq. (15) will take as having acted over the last period (tde._acted)."""
+        if self._tde_torque == 'delayed':
+            return self._state[tde.STATE.sent1 + self._delay]
+        return self._state[tde.STATE.tau]
+
+    def _set_m_bar_for(self, t, q, dq) -> None:
+        """M̄ of this sample: from the model at q, and as the supervisor has lowered it."""
+        supervisor = self.supervisor
+        if supervisor is not None and self.samples > 0:
+            h = float(t) - self._clock[tde.CLOCK.t_prev]
+            if h > 0:
+                accel = (np.asarray(dq, dtype=float) - self._state[tde.STATE.dq1]) / h
+                supervisor.observe(float(t), self._acted(), accel,
+                                   self._state[tde.STATE.sent1])
+        if self._from_model:
+            m_bar = self._model_scale * np.diagonal(self.inertia_model(q))
+            if supervisor is not None:
+                m_bar = supervisor.apply_to(m_bar)
+            self.set_m_bar(m_bar)
+        elif supervisor is not None:
+            self._gains[tde.GAINS.m_bar] = supervisor.m_bar
+
+    def update(self, t, q, dq, q_d, dq_d, ddq_d, effort=None) -> np.ndarray:
         """Torque for the sample at time t (s); shape (n,) or (batch, n).
+
+        ``effort`` is the joint effort the driver reports with this state (the torque that
+        acted over the last period), same shape as q; used only with ``tde_torque``
+        ``measured``, where it is eq. (15)'s τ (a joint whose effort is not finite, or no
+        effort at all, keeps the command sent instead).
 
         Raises
         ------
@@ -184,10 +238,22 @@ class TdeLaw:
             For a non-finite input, a time not after the previous sample, or a torque that
             would not be finite; the law's state is then unchanged.
         """
+        fed_back = self._state[..., tde.STATE.tau, :]
+        replaced = None
+        if effort is not None and self._settings.tde_torque == 'measured':
+            effort = np.asarray(effort, dtype=float)
+            if effort.shape != fed_back.shape:
+                raise LawError(f'effort must have shape {fed_back.shape}, got {effort.shape}')
+            replaced = fed_back.copy()
+            np.copyto(fed_back, effort, where=np.isfinite(effort))
         if self.batch is None:
+            if self.supervisor is not None or self._from_model:
+                self._set_m_bar_for(t, q, dq)
             status = self._step_row(self._gains, self._scalars, self._state, self._clock,
                                     float(t), q, dq, q_d, dq_d, ddq_d, self._out)
             if status:  # not OK
+                if replaced is not None:
+                    fed_back[...] = replaced
                 raise LawError(f'sample at t={float(t):.9g} s refused: '
                                f'{tde.STATUS_TEXT[status]}')
             return self._tau.copy()
@@ -195,9 +261,33 @@ class TdeLaw:
                          q_d, dq_d, ddq_d, self._out, self._status)
         if np.any(self._status != OK):
             bad = np.flatnonzero(self._status != OK)
+            if replaced is not None:
+                fed_back[bad] = replaced[bad]
             raise LawError(f'sample at t={float(t):.9g} s refused for arm(s) {bad.tolist()}: '
                            f'{tde.STATUS_TEXT[int(self._status[bad[0]])]}')
         return self._tau.copy()
+
+    @property
+    def m_bar(self) -> np.ndarray:
+        """The M̄ diagonal in effect (n,), a copy: the setting, or what :meth:`set_m_bar`
+        last gave."""
+        return self._gains[tde.GAINS.m_bar].copy()
+
+    def set_m_bar(self, m_bar) -> None:
+        """Use this M̄ diagonal (n,) from the next sample on, without changing the settings:
+        for an M̄ taken from a model at each sample, or lowered by a supervisor. The next
+        :meth:`configure` puts the setting back.
+
+        Raises
+        ------
+        LawError
+            Unless every value is finite and > 0, with shape (n,).
+        """
+        m_bar = np.asarray(m_bar, dtype=float)
+        if m_bar.shape != (self.n_joints,) or not np.all(np.isfinite(m_bar)) \
+                or not np.all(m_bar > 0):
+            raise LawError(f'M̄ must be {self.n_joints} finite values > 0, got {m_bar!r}')
+        self._gains[tde.GAINS.m_bar] = m_bar
 
     def applied(self, tau) -> None:
         """Report the torque actually applied for the last sample (fed back as τ_{k−1})."""
@@ -215,7 +305,7 @@ class TdeLaw:
 
 
 def make_law(settings: LawSettings | dict | None = None, n_joints: int = 3,
-             batch: int | None = None, **overrides) -> TdeLaw:
+             batch: int | None = None, inertia_model=None, **overrides) -> TdeLaw:
     """Build a law from settings (a LawSettings, a dict, or the defaults) plus overrides."""
     if settings is None:
         settings = LawSettings()
@@ -223,7 +313,7 @@ def make_law(settings: LawSettings | dict | None = None, n_joints: int = 3,
         settings = LawSettings.from_dict(settings)
     if overrides:
         settings = settings.replace(**overrides)
-    return TdeLaw(settings, n_joints, batch)
+    return TdeLaw(settings, n_joints, batch, inertia_model)
 
 
 def warm_up(n_joints: int = 3, laws=LAWS) -> None:

@@ -16,7 +16,7 @@ from importlib import import_module
 from types import ModuleType
 
 from ..params import Param, by_name
-from . import tde
+from . import supervisor, tde
 
 # One line per law: its module in this package. The first is the default law.
 _MODULES = (
@@ -39,6 +39,7 @@ LAW_PARAMETERS: tuple[Param, ...] = (
     Param('law', 'str', LAWS[0], f"the control law: {', '.join(LAWS)} (a change resets it)",
           choices=LAWS, read_only=False),
     *tde.PARAMETERS,
+    *supervisor.PARAMETERS,
     *(param for law in LAW_MODULES.values() for param in law.PARAMETERS),
 )
 PARAMETERS_BY_NAME = by_name(LAW_PARAMETERS)  # refuses a setting defined twice

@@ -38,11 +38,17 @@ import math
 from pathlib import Path
 
 import numba
+import numpy as np
 
 from ..params import Param
 from .layout import rows
 
 ACCEL_ESTIMATES = ('velocity', 'eq17', 'eq16')
+#: What eq. (15) takes as the torque that acted over the last period (docs/delay.md).
+TDE_TORQUES = ('commanded', 'delayed', 'measured')
+DELAY_COMPENSATIONS = ('none', 'predict')
+#: The largest command_delay_samples: the kernel keeps this many past commands.
+MAX_DELAY_SAMPLES = 3
 
 #: The settings of the TDE part, shared by every law.
 PARAMETERS = (
@@ -60,12 +66,28 @@ PARAMETERS = (
     Param('accel_estimate', 'str', 'velocity',
           'acceleration estimate of eq. (15): velocity (default), eq17 or eq16 as printed',
           choices=ACCEL_ESTIMATES, read_only=False),
+    Param('tde_torque', 'str', 'commanded',
+          'τ of eq. (15), the torque taken to have acted over the last period: commanded '
+          '(τ_{k−1}, the paper), delayed (the command sent command_delay_samples earlier) or '
+          'measured (the effort the driver reports); docs/delay.md',
+          choices=TDE_TORQUES, read_only=False),
+    Param('command_delay_samples', 'int', 0,
+          'actuation delay d in whole samples: a command acts d samples after the state it '
+          'answers; used by tde_torque delayed and by delay_compensation predict',
+          low=0, high=MAX_DELAY_SAMPLES, read_only=False),
+    Param('delay_compensation', 'str', 'none',
+          'none, or predict: the law acts on the state predicted at the time its command '
+          'will act (command_delay_samples later, the last acceleration held); docs/delay.md',
+          choices=DELAY_COMPENSATIONS, read_only=False),
 )
 
 GAINS = rows('TdeGains', 'm_bar', 'effort_limits', 'tau_init')
-SCALARS = rows('TdeScalars', 'lowpass_gamma', 'accel_estimate')
-# q̇_{k−1}, q̇_{k−2}, q_{k−1}, q_{k−2}, q_{k−3}, τ_{k−1}
-STATE = rows('TdeState', 'dq1', 'dq2', 'q1', 'q2', 'q3', 'tau')
+SCALARS = rows('TdeScalars', 'lowpass_gamma', 'accel_estimate', 'tde_torque',
+               'command_delay_samples', 'delay_compensation')
+# q̇_{k−1}, q̇_{k−2}, q_{k−1}, q_{k−2}, q_{k−3}, τ_{k−1} (fed back: the command or what
+# TdeLaw.applied reported), then the commands as sent, τ_{k−1} … τ_{k−1−MAX_DELAY_SAMPLES}
+STATE = rows('TdeState', 'dq1', 'dq2', 'q1', 'q2', 'q3', 'tau', 'sent1', 'sent2', 'sent3',
+             'sent4')
 # samples seen, t_{k−1}, t_0, h_{k−1}, h_{k−2}
 CLOCK = rows('TdeClock', 'count', 't_prev', 't_zero', 'h1', 'h2')
 # The signals (τ, ε, σ, S, Ĥ) and the commanded acceleration v_k of the law.
@@ -73,6 +95,8 @@ OUT = rows('TdeOut', 'tau', 'eps', 'sigma', 'S', 'h_hat', 'v')
 SIGNALS = OUT._fields[:5]
 
 VELOCITY, EQ17, EQ16 = (ACCEL_ESTIMATES.index(name) for name in ACCEL_ESTIMATES)
+COMMANDED, DELAYED, MEASURED = (TDE_TORQUES.index(name) for name in TDE_TORQUES)
+PREDICT = DELAY_COMPENSATIONS.index('predict')
 
 # Status codes of the kernels.
 OK, BAD_INPUT, BAD_STEP, BAD_OUTPUT = 0, 1, 2, 3
@@ -91,6 +115,29 @@ def sign(x):
 
 
 @numba.njit(inline='always')
+def _accel(accel_mode, k, h, h1, h2, state, dq, j):
+    """a_k of eq. (15) for joint j, by ``accel_estimate`` (module docstring)."""
+    if accel_mode == VELOCITY:  # the interval in which τ_{k−1} acted (default)
+        return (dq[j] - state[STATE.dq1, j]) / h
+    if accel_mode == EQ17:      # eq. (17) as printed: one interval earlier
+        return (state[STATE.dq1, j] - state[STATE.dq2, j]) / h1 if k >= 2 else 0.0
+    # eq. (16) as printed, for non-uniform steps
+    return 2.0 * ((state[STATE.q1, j] - state[STATE.q2, j]) / h1
+                  - (state[STATE.q2, j] - state[STATE.q3, j]) / h2) / (h1 + h2) \
+        if k >= 3 else 0.0
+
+
+@numba.njit(inline='always')
+def _acted(tde_mode, delay, state, j):
+    """The torque eq. (15) takes as having acted over the last period, by ``tde_torque``:
+    τ_{k−1} as fed back (``commanded``; ``measured``: :meth:`TdeLaw.update` wrote the
+    reported effort there), or the command sent ``delay`` samples before it (``delayed``)."""
+    if tde_mode == DELAYED:
+        return state[STATE.sent1 + delay, j]
+    return state[STATE.tau, j]
+
+
+@numba.njit(inline='always')
 def step_row(command, stamp, gains, scalars, state, clock, t, q, dq, q_d, dq_d, ddq_d, out):
     """One sample of one arm: fill ``out`` and, if every torque is finite, commit the state.
 
@@ -99,6 +146,12 @@ def step_row(command, stamp, gains, scalars, state, clock, t, q, dq, q_d, dq_d, 
     law's next state into its staging rows, and changes nothing else. ``stamp`` is not used
     by the arithmetic: the law's kernels pass their :func:`source_stamp` through here so
     that it is part of numba's cache key.
+
+    With ``delay_compensation`` ``predict`` and a delay d > 0 the law's kernel is given, in
+    place of the measured state and the reference at t_k, the state predicted at t_{k+d},
+    when the command will act: (q_k, q̇_k) carried forward over d h_k with the acceleration
+    a_k of eq. (15) held, and the reference carried forward by its own derivatives
+    (docs/delay.md). The TDE itself always uses the measured state.
 
     Returns :data:`OK` or the status code of the refusal.
     """
@@ -115,11 +168,30 @@ def step_row(command, stamp, gains, scalars, state, clock, t, q, dq, q_d, dq_d, 
         return BAD_STEP
     elapsed = t - clock[CLOCK.t_zero] if k > 0 else 0.0  # t counts from the first sample
 
-    command(k, h, elapsed, gains, scalars, state, q, dq, q_d, dq_d, ddq_d, out)
+    accel_mode = int(scalars[SCALARS.accel_estimate])
+    tde_mode = int(scalars[SCALARS.tde_torque])
+    delay = int(scalars[SCALARS.command_delay_samples])
+    h1, h2 = clock[CLOCK.h1], clock[CLOCK.h2]
+    if k > 0 and delay > 0 and scalars[SCALARS.delay_compensation] == PREDICT:
+        q_p, dq_p = np.empty(n), np.empty(n)
+        q_dp, dq_dp = np.empty(n), np.empty(n)
+        lead = delay * h
+        for j in range(n):
+            # The acceleration of the last period, held over the d periods still to come:
+            # the pending commands' own effect would need the arm's inertia, which M̄ is not
+            # (it is deliberately below it, docs/tuning.md); extrapolating the measured
+            # motion does not need it (docs/delay.md compares the two).
+            accel = _accel(accel_mode, k, h, h1, h2, state, dq, j)
+            q_p[j] = q[j] + dq[j] * lead + 0.5 * accel * lead * lead
+            dq_p[j] = dq[j] + accel * lead
+            q_dp[j] = q_d[j] + dq_d[j] * lead + 0.5 * ddq_d[j] * lead * lead
+            dq_dp[j] = dq_d[j] + ddq_d[j] * lead
+        command(k, h, elapsed + lead, gains, scalars, state, q_p, dq_p, q_dp, dq_dp, ddq_d,
+                out)
+    else:
+        command(k, h, elapsed, gains, scalars, state, q, dq, q_d, dq_d, ddq_d, out)
 
     gamma_h = scalars[SCALARS.lowpass_gamma] * h
-    accel_mode = int(scalars[SCALARS.accel_estimate])
-    h1, h2 = clock[CLOCK.h1], clock[CLOCK.h2]
     for j in range(n):
         m_bar = gains[GAINS.m_bar, j]
         v = out[OUT.v, j]
@@ -127,15 +199,8 @@ def step_row(command, stamp, gains, scalars, state, clock, t, q, dq, q_d, dq_d, 
             h_hat = math.nan
             raw = gains[GAINS.tau_init, j] + m_bar * v
         else:
-            if accel_mode == VELOCITY:  # the interval in which τ_{k−1} acted (default)
-                accel = (dq[j] - state[STATE.dq1, j]) / h
-            elif accel_mode == EQ17:    # eq. (17) as printed: one interval earlier
-                accel = (state[STATE.dq1, j] - state[STATE.dq2, j]) / h1 if k >= 2 else 0.0
-            else:                       # eq. (16) as printed, for non-uniform steps
-                accel = 2.0 * ((state[STATE.q1, j] - state[STATE.q2, j]) / h1
-                               - (state[STATE.q2, j] - state[STATE.q3, j]) / h2) / (h1 + h2) \
-                    if k >= 3 else 0.0
-            h_hat = state[STATE.tau, j] - m_bar * accel                   # eq. (15)
+            accel = _accel(accel_mode, k, h, h1, h2, state, dq, j)
+            h_hat = _acted(tde_mode, delay, state, j) - m_bar * accel       # eq. (15)
             raw = h_hat + m_bar * v                                       # eq. (18)
             if gamma_h > 0.0:                                             # eq. (28)
                 raw = (gamma_h * raw + state[STATE.tau, j]) / (1.0 + gamma_h)
@@ -154,6 +219,12 @@ def step_row(command, stamp, gains, scalars, state, clock, t, q, dq, q_d, dq_d, 
         state[STATE.dq2, j] = state[STATE.dq1, j]
         state[STATE.dq1, j] = dq[j]
         state[STATE.tau, j] = out[OUT.tau, j]
+        # The commands as sent; before the first one the arm was under τ_init (the measured
+        # effort at a bumpless start), which is what acted while they were in flight.
+        for i in range(MAX_DELAY_SAMPLES, 0, -1):
+            state[STATE.sent1 + i, j] = state[STATE.sent1 + i - 1, j] if k > 0 \
+                else gains[GAINS.tau_init, j]
+        state[STATE.sent1, j] = out[OUT.tau, j]
         for row in range(_N_STATE, state.shape[0]):  # the law's rows, staged in out
             state[row, j] = out[row - _N_STATE + _N_OUT, j]
     if k == 0:

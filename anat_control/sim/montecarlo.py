@@ -1,9 +1,10 @@
 """Monte-Carlo runs: one law on many perturbed plants, each run seeded on its own.
 
 A :class:`RunSpec` is one perturbed closed-loop run of a :class:`~anat_control.sim.scenario.
-Scenario`: a payload, friction, sensor noise, sample jitter, another control rate, a delay of
-one sample, and the seed of its noise and jitter. :func:`monte_carlo_set` draws a seeded set of
-them; :func:`run_specs` runs a set under one law and returns its :class:`RunMetrics`.
+Scenario`: a payload, friction, sensor noise, sample jitter, another control rate, an
+actuation delay of whole samples, and the seed of its noise and jitter.
+:func:`monte_carlo_set` draws a seeded set of them; :func:`run_specs` runs a set under one
+law and returns its :class:`RunMetrics`.
 
 How a spec changes its scenario (:func:`scenario_of`): payload and friction are *added* to
 the scenario's perturbation (an extra load, extra friction), noise and jitter add in variance
@@ -41,11 +42,12 @@ import numpy as np
 from ..arms import anat3, disturbance
 from ..arms.anat3 import MAX_STEP, Anat3Arm, rk4_hold_unrolled
 from ..arms.base import ArmPerturbation, per_joint_array
-from ..laws import LawError, LawSettings, get_law, make_law, tde
+from ..laws import LawError, LawSettings, get_law, tde
+from ..laws.tde import MAX_DELAY_SAMPLES
 from ..reference import QuinticMove, Sinusoid
 from .plant import Plant, SampleClock
 from .scenario import Scenario
-from .simulate import reference_of
+from .simulate import reference_of, scenario_law, supervisor_stop
 
 #: Seed offset of a run's jitter generator (as SampleClock uses it).
 JITTER_SEED_OFFSET = 1_000_003
@@ -66,9 +68,10 @@ class RunSpec:
     noise_dq_std : rad/s, white Gaussian noise on the measured velocities.
     jitter_std : s, std of the sample period's deviation (truncated to ±L/2).
     control_period : s, the nominal sample period L; None = the scenario's.
-    delay_samples : 0 or 1; with 1 the torque computed from the state of sample k acts from
-        sample k+1 (zero torque over the first period). The law does not know: its TDE
-        feeds back the torque it computed, as a controller behind a delayed link would.
+    delay_samples : 0 to MAX_DELAY_SAMPLES, the actuation delay d (Scenario.delay_samples):
+        the torque computed from the state of sample k acts from sample k+d (zero torque
+        before). Whether the law knows is its own setting (``tde_torque``,
+        ``command_delay_samples``).
     seed : seeds the run's noise and jitter (as Scenario.seed).
     """
 
@@ -103,9 +106,9 @@ class RunSpec:
                 raise ValueError(f'RunSpec.control_period must be > 0 s or None, '
                                  f'got {value!r}')
             object.__setattr__(self, 'control_period', float(value))
-        if self.delay_samples not in (0, 1):
-            raise ValueError(f'RunSpec.delay_samples must be 0 or 1, '
-                             f'got {self.delay_samples!r}')
+        if self.delay_samples not in range(MAX_DELAY_SAMPLES + 1):
+            raise ValueError(f'RunSpec.delay_samples must be a whole number from 0 to '
+                             f'{MAX_DELAY_SAMPLES}, got {self.delay_samples!r}')
         object.__setattr__(self, 'delay_samples', int(self.delay_samples))
         if not (isinstance(self.seed, (int, np.integer)) and self.seed >= 0):
             raise ValueError(f'RunSpec.seed must be an integer >= 0, got {self.seed!r}')
@@ -215,8 +218,8 @@ def monte_carlo_set(count: int, seed: int = 0, ranges: dict | None = None, *,
         delays = np.zeros(count, dtype=int)
     else:
         low, high = (int(round(v)) for v in chosen['delay_samples'])
-        if not 0 <= low <= high <= 1:
-            raise ValueError('the delay_samples range must lie in [0, 1]')
+        if not 0 <= low <= high <= MAX_DELAY_SAMPLES:
+            raise ValueError(f'the delay_samples range must lie in [0, {MAX_DELAY_SAMPLES}]')
         delays = rng.integers(low, high + 1, size=count)
     seeds = rng.integers(0, 2**31 - 1, size=count)
 
@@ -304,8 +307,8 @@ def _added(name: str, base, extra, n: int):
 def scenario_of(scenario: Scenario, spec: RunSpec) -> Scenario:
     """The scenario a spec runs (see the module docstring for how the two combine).
 
-    ``delay_samples`` is the only part of a spec a Scenario cannot hold: with a delay of 0,
-    ``simulate(scenario_of(scenario, spec))`` is the spec's run.
+    ``simulate(scenario_of(scenario, spec))`` is the spec's run; the spec's delay, if not 0,
+    replaces the scenario's.
     """
     n = len(scenario.q0)
     base = scenario.perturbation
@@ -329,6 +332,8 @@ def scenario_of(scenario: Scenario, spec: RunSpec) -> Scenario:
                'noise_q_std': combined(scenario.noise_q_std, spec.noise_q_std),
                'noise_dq_std': combined(scenario.noise_dq_std, spec.noise_dq_std),
                'jitter_std': combined(scenario.jitter_std, spec.jitter_std)}
+    if spec.delay_samples:
+        changes['delay_samples'] = spec.delay_samples
     if spec.control_period is not None:
         changes['control_period'] = spec.control_period
         if scenario.inner_step is not None and scenario.inner_step > spec.control_period:
@@ -378,14 +383,15 @@ def _make_loop(_stamp):
     """The loop, with the cell ``_stamp`` (see :func:`_kernel`)."""
 
     def _anat3_loop(coefs, q0, dq0, samples, periods_ns, max_step, disturbance_scale,
-                    ref_kind, ref_params, ref_tables, gains, scalars, n_state, n_out,
+                    ref_kind, ref_params, ref_tables, gains, scalars, measured, n_state, n_out,
                     noise_std, noise, delay, settle_time, rms, max_abs, tv, peak, finite,
                     record_eps, record_tau):
         """R ANAT-3 runs of one law, each from start to end (the loop of ``simulate``).
 
         Per run r: coefs[r] (17,) the plant, samples[r] the number of samples, periods_ns[r, k]
         the k-th sample period, noise_std[r] (q, q̇), noise[r, k] (2n,) standard normals,
-        delay[r] 0 or 1, ref_tables[r] its reference table (table kind). Writes the metrics
+        delay[r] the actuation delay in samples, ref_tables[r] its reference table (table
+        kind). Writes the metrics
         rows r, and with record arrays of shape (R, K, n) the run's ε and τ.
 
         The law arithmetic is ``_law_step_row``: the registry kernel of the law, bound per law
@@ -405,7 +411,8 @@ def _make_loop(_stamp):
             dq_d = np.empty(n)
             ddq_d = np.empty(n)
             applied = np.zeros(n)
-            held = np.zeros(n)
+            d = delay[r]
+            in_flight = np.zeros((d + 1, n))  # a ring: the command of sample k at k mod (d+1)
             state = np.zeros((n_state, n))
             clock = np.zeros(5)
             out = np.full((n_out, n), np.nan)
@@ -435,6 +442,9 @@ def _make_loop(_stamp):
                         q_meas[j] = q[j]
                         dq_meas[j] = dq[j]
                 _reference(ref_kind, ref_params, ref_table, k, t, n, q_d, dq_d, ddq_d)
+                if measured:  # TdeLaw.update with effort = Plant.applied (always finite here)
+                    for j in range(n):
+                        state[tde.STATE.tau, j] = applied[j]
                 status[0] = _law_step_row(gains, scalars, state, clock, t, q_meas, dq_meas, q_d,
                                           dq_d, ddq_d, out)
                 if status[0] != 0:  # the law refused the sample: the run diverged
@@ -464,13 +474,12 @@ def _make_loop(_stamp):
                         t_first = t
                     t_last = t
                 t_prev = t
-                # Plant.advance: the held torque (the arm has no effort limits), then RK4.
+                # Plant.advance: the command of sample k − d (the arm has no effort limits;
+                # zero before the first), then RK4.
+                slot = k % (d + 1)
                 for j in range(n):
-                    if delay[r] == 1:
-                        applied[j] = held[j]
-                        held[j] = out[0, j]
-                    else:
-                        applied[j] = out[0, j]
+                    in_flight[slot, j] = out[0, j]
+                    applied[j] = in_flight[(k - d) % (d + 1), j] if k >= d else 0.0
                 period = periods_ns[r, k]
                 rk4_hold_unrolled(coef, q, dq, applied, t, period * 1e-9, max_step,
                               disturbance_scale)
@@ -596,8 +605,7 @@ def _anat3_runs(scenario: Scenario, settings: LawSettings, specs: Sequence[RunSp
             if noises[i] is not None:
                 noise[i, :samples[i]] = noises[i]
                 noise_std[i] = sc.noise_q_std, sc.noise_dq_std
-        delay = np.array([spec.delay_samples for spec in specs[first:first + CHUNK]],
-                         dtype=np.int64)
+        delay = np.array([sc.delay_samples for sc in chunk], dtype=np.int64)
         if ref_kind == REFERENCE_TABLE:
             tables = np.zeros((size, longest, 3, n))
             for i in range(size):
@@ -620,7 +628,8 @@ def _anat3_runs(scenario: Scenario, settings: LawSettings, specs: Sequence[RunSp
             kernel(coefs[index], q0, dq0, samples[index], periods[index], float(max_step),
                    float(scenario.disturbance_scale), ref_kind, ref_params,
                    tables[index] if ref_kind == REFERENCE_TABLE else tables, gains, scalars,
-                   len(module.STATE), len(module.OUT), noise_std[index], noise[index],
+                   settings.tde_torque == 'measured', len(module.STATE), len(module.OUT),
+                   noise_std[index], noise[index],
                    delay[index], float(settle_time_s), part['rms_after'],
                    part['max_abs_after'], part['tv_per_s'], part['peak_torque'], part_ok,
                    part_eps, part_tau)
@@ -655,34 +664,35 @@ def _metric_rows(t: np.ndarray, eps: np.ndarray, tau: np.ndarray, settle_time_s:
 def run_one(scenario: Scenario, settings: LawSettings, spec: RunSpec,
             settle_time_s: float = 5.0, record: bool = False):
     """One spec on any arm through :class:`Plant`, :class:`SampleClock` and :class:`TdeLaw`
-    (the loop of ``simulate``, plus the delay): the metrics row of each kind, the finite
+    (the loop of ``simulate``): the metrics row of each kind, the finite
     flag, and with ``record`` (t, ε, τ)."""
     sc = scenario_of(scenario, spec)
     plant = Plant(sc)
     clock = SampleClock(sc)
     n = plant.n_joints
-    law = make_law(settings, n_joints=n)
+    law = scenario_law(sc, settings, n)
     reference = reference_of(sc)
     samples = sc.steps + 1
     t = np.empty(samples)
     eps = np.empty((samples, n))
     torque = np.empty((samples, n))
-    held = np.zeros(n)
     finite = True
     for k in range(samples):
         t[k] = plant.time
         q, dq = plant.measure()
         q_d, dq_d, ddq_d, _ = reference.evaluate(t[k])
         try:
-            tau = law.update(t[k], q, dq, q_d, dq_d, ddq_d)
+            tau = law.update(t[k], q, dq, q_d, dq_d, ddq_d, effort=plant.applied)
         except LawError:
             finite = False
             break
         eps[k] = q - q_d
         torque[k] = tau
-        applied, held = (held, tau) if spec.delay_samples else (tau, held)
+        if supervisor_stop(law):  # the controller would stop here: not a pass
+            finite = False
+            break
         try:
-            plant.advance(applied, clock.next_period_ns())
+            plant.advance(tau, clock.next_period_ns())  # the plant applies the delay
         except (ValueError, FloatingPointError):  # a state or torque that is not finite
             finite = False
             break
@@ -692,6 +702,12 @@ def run_one(scenario: Scenario, settings: LawSettings, spec: RunSpec,
     if not finite:
         rows = tuple(np.full(n, math.inf) for _ in RunMetrics.ARRAYS)
     return (rows, finite, (t, eps, torque)) if record else (rows, finite)
+
+
+def compiled_runs(settings: LawSettings) -> bool:
+    """Whether the compiled ANAT-3 loop runs these settings: it has the law's kernel only, not
+    the supervisor nor an M̄ taken from the model (those run run by run)."""
+    return settings.supervisor == 'off' and settings.m_bar_source == 'constant'
 
 
 def run_specs(scenario: Scenario, settings: LawSettings | None, specs: Sequence[RunSpec],
@@ -728,14 +744,16 @@ def run_specs(scenario: Scenario, settings: LawSettings | None, specs: Sequence[
     if method not in ('auto', 'compiled', 'loop'):
         raise ValueError(f"method must be 'auto', 'compiled' or 'loop', got {method!r}")
     settings.arrays(len(scenario.q0))  # a bad setting is an error, not a divergent run
-    if method == 'compiled' and scenario.arm != 'anat3':
-        raise ValueError(f'the compiled loop runs ANAT-3 only, not {scenario.arm!r}')
+    if method == 'compiled' and not (scenario.arm == 'anat3' and compiled_runs(settings)):
+        raise ValueError(f'the compiled loop runs ANAT-3 only, without supervisor or M̄ '
+                         f'from the model, not {scenario.arm!r} with {settings.supervisor!r}, '
+                         f'{settings.m_bar_source!r}')
     if not specs:
         n = len(scenario.q0)
         empty = np.zeros((0, n))
         return RunMetrics(empty, empty.copy(), empty.copy(), empty.copy(),
                           np.zeros(0, dtype=bool), float(settle_time_s))
-    if scenario.arm == 'anat3' and method != 'loop':
+    if scenario.arm == 'anat3' and method != 'loop' and compiled_runs(settings):
         return _anat3_runs(scenario, settings, specs, settle_time_s)
     results = [run_one(scenario, settings, spec, settle_time_s) for spec in specs]
     return RunMetrics(**{name: np.stack([rows[i] for rows, _ in results])

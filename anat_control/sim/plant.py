@@ -5,6 +5,8 @@ a lockstep ROS run see bit-identical sample times.
 """
 from __future__ import annotations
 
+import collections
+
 import numpy as np
 
 from ..arms import load_arm
@@ -24,7 +26,9 @@ class Plant:
     Notes
     -----
     The torque applied is the command clamped to the arm's effort limits: that is what
-    ``applied`` holds and what a driver reports as the joint effort.
+    ``applied`` holds and what a driver reports as the joint effort. With the scenario's
+    ``delay_samples`` d, :meth:`advance` applies the command it was given d calls earlier
+    (zero before that): an actuation delay of d samples.
     """
 
     def __init__(self, scenario: Scenario):
@@ -49,6 +53,8 @@ class Plant:
         self.arm.reset(self.scenario.q0, self.scenario.initial_velocities)
         self.applied = np.zeros(self.n_joints)
         self._noise = np.random.default_rng(self.scenario.seed)
+        self._in_flight = collections.deque(np.zeros(self.n_joints)
+                                            for _ in range(self.scenario.delay_samples))
 
     @property
     def time(self) -> float:
@@ -82,6 +88,9 @@ class Plant:
             raise ValueError(f'torque must be {self.n_joints} finite values, got {tau!r}')
         if duration_ns <= 0:
             raise ValueError(f'duration must be > 0 ns, got {duration_ns}')
+        if self._in_flight:  # an actuation delay: the oldest command acts now
+            self._in_flight.append(tau.copy())
+            tau = self._in_flight.popleft()
         self.applied = self.arm.clamp(tau)
         self.arm.advance(self.applied, self.time, duration_ns * 1e-9,
                          self.scenario.disturbance_scale)
@@ -92,6 +101,8 @@ class Plant:
         position stays); nothing is applied until the next :meth:`advance`."""
         self.arm.reset(self.arm.q.copy(), np.zeros(self.n_joints))
         self.applied = np.zeros(self.n_joints)
+        for command in self._in_flight:  # the commands in flight are dropped
+            command[...] = 0.0
 
     def disturbance(self) -> np.ndarray:
         return disturbance(self.time, self.scenario.disturbance_scale, self.n_joints)

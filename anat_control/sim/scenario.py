@@ -16,6 +16,7 @@ import numpy as np
 
 from ..arms.anat3 import MAX_STEP
 from ..arms.base import ArmPerturbation
+from ..laws.tde import MAX_DELAY_SAMPLES
 from ..settings import check_known_keys
 
 PAPER_Q0 = (0.15, -0.1, 0.1)
@@ -39,6 +40,10 @@ class Scenario:
     noise_q_std, noise_dq_std : std of white Gaussian measurement noise (rad, rad/s).
     jitter_std : s, std of the sample period's deviation (truncated to ±L/2).
     seed : seeds noise and jitter, so runs are reproducible.
+    delay_samples : actuation delay in whole samples: the command answering sample k acts
+        from sample k + d (until then the plant applies the older commands, zero before the
+        first). 0 = none (the paper). A real driver that forwards a command at its next
+        cycle is one sample late.
     """
 
     name: str = 'paper'
@@ -55,6 +60,7 @@ class Scenario:
     noise_dq_std: float = 0.0
     jitter_std: float = 0.0
     seed: int = 0
+    delay_samples: int = 0
 
     def __post_init__(self):
         for name in ('duration', 'control_period'):
@@ -83,6 +89,12 @@ class Scenario:
         if self.dq0 is not None and len(self.dq0) != len(self.q0):
             raise ValueError(f'dq0 ({len(self.dq0)} values) and q0 ({len(self.q0)}) differ '
                              'in length')
+        if not (isinstance(self.delay_samples, (int, np.integer))
+                and not isinstance(self.delay_samples, bool)
+                and 0 <= self.delay_samples <= MAX_DELAY_SAMPLES):
+            raise ValueError(f'delay_samples must be a whole number from 0 to '
+                             f'{MAX_DELAY_SAMPLES}, got {self.delay_samples!r}')
+        object.__setattr__(self, 'delay_samples', int(self.delay_samples))
         if isinstance(self.perturbation, dict):
             object.__setattr__(self, 'perturbation',
                                ArmPerturbation.from_dict(self.perturbation))

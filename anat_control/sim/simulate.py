@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..analysis.trace import Trace
+from ..arms import load_arm
 from ..arms.anat3 import MAX_STEP, ArmParameters, rk4_hold_batch
 from ..laws import LawSettings, make_law
 from ..reference import make_reference
@@ -24,13 +25,32 @@ def reference_of(scenario: Scenario):
     return make_reference(settings.pop('kind'), **settings)
 
 
+def scenario_law(scenario: Scenario, settings: LawSettings, n_joints: int):
+    """The law of a run: with ``m_bar_source`` ``model`` it takes M(q) from the scenario's arm
+    model as the controller has it, *without* the run's perturbation (the controller knows
+    the model file, not the arm)."""
+    inertia_model = None
+    if settings.m_bar_source == 'model':
+        inertia_model = load_arm(scenario.arm, max_step=scenario.inner_step).mass_matrix
+    return make_law(settings, n_joints=n_joints, inertia_model=inertia_model)
+
+
+def supervisor_stop(law) -> str | None:
+    """Why the law's supervisor asked for a stop at the last sample, or None."""
+    return None if law.supervisor is None else law.supervisor.stop_reason
+
+
 def simulate(scenario: Scenario, settings: LawSettings | None = None) -> Trace:
-    """Run one law on one plant; returns the sampled :class:`Trace`."""
+    """Run one law on one plant; returns the sampled :class:`Trace`.
+
+    A stop asked for by the law's supervisor ends the run there, as the controller stops (the
+    trace is shorter; ``settings['supervisor']`` says why and lists the supervisor's events).
+    """
     settings = settings or LawSettings()
     plant = Plant(scenario)
     clock = SampleClock(scenario)
     n = plant.n_joints
-    law = make_law(settings, n_joints=n)
+    law = scenario_law(scenario, settings, n)
     reference = reference_of(scenario)
     if reference.n_joints != n:
         raise ValueError(f'the reference has {reference.n_joints} joints, the arm {n}')
@@ -42,15 +62,23 @@ def simulate(scenario: Scenario, settings: LawSettings | None = None) -> Trace:
         t[k] = plant.time
         q, dq = plant.measure()
         q_d, dq_d, ddq_d, _ = reference.evaluate(t[k])
-        tau = law.update(t[k], q, dq, q_d, dq_d, ddq_d)
+        # plant.applied: the torque that acted over the last period, as a driver reports it
+        tau = law.update(t[k], q, dq, q_d, dq_d, ddq_d, effort=plant.applied)
         signals = law.signals
         for name, value in (('q', q), ('dq', dq), ('q_d', q_d), ('dq_d', dq_d), ('tau', tau),
                             ('sigma', signals['sigma']), ('S', signals['S']),
                             ('h_hat', signals['h_hat'])):
             rows[name][k] = value
+        if supervisor_stop(law):
+            samples = k + 1
+            break
         plant.advance(tau, clock.next_period_ns())
-    return Trace(t=t, joint_names=list(plant.joint_names), law=settings.law,
-                 settings=run_settings(scenario, settings), **rows)
+    info = run_settings(scenario, settings)
+    if law.supervisor is not None:
+        info['supervisor'] = {'stop': supervisor_stop(law), 'events': [
+            event.to_dict(plant.joint_names) for event in law.supervisor.events]}
+    return Trace(t=t[:samples], joint_names=list(plant.joint_names), law=settings.law,
+                 settings=info, **{name: row[:samples] for name, row in rows.items()})
 
 
 def run_settings(scenario: Scenario, settings: LawSettings) -> dict:
