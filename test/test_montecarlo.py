@@ -96,8 +96,9 @@ def test_compiled_loop_matches_the_plant_loop_with_the_delay_options(options):
     two samples back, or the plant's applied torque as a driver reports it), and the state
     prediction: the compiled loop against run_one, bit for bit in the metrics."""
     scenario = get_scenario('paper', duration=2.0)
-    settings = LawSettings(**options)
-    specs = [RunSpec(delay_samples=2, noise_q_std=1e-4, seed=3), PERTURBED]
+    settings = LawSettings(m_bar=0.05, **options)  # in the band with two samples late
+    specs = [RunSpec(delay_samples=2, noise_q_std=1e-4, seed=3),
+             RunSpec.from_dict({**PERTURBED.to_dict(), 'delay_samples': 2})]
     compiled = run_specs(scenario, settings, specs, settle_time_s=SETTLE)
     looped = run_specs(scenario, settings, specs, settle_time_s=SETTLE, method='loop')
     assert compiled.finite.all() and looped.finite.all()

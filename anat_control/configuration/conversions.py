@@ -174,6 +174,7 @@ def plant_publish_order(values: Mapping, joints: list[str]) -> list[str]:
 
 # ROS parameter name of each Scenario field the plant sets, for the error messages.
 _SCENARIO_FIELD_PARAMETER = {'control_period': 'rate_hz', 'inner_step': 'inner_step_s',
+                             'delay_samples': 'actuation_delay_samples',
                              'q0': 'initial_positions', 'dq0': 'initial_velocities'}
 
 
@@ -217,7 +218,8 @@ def plant_scenario(values: Mapping) -> Scenario:
             dq0=tuple(merged['initial_velocities']) if any(merged['initial_velocities'])
             else None,
             noise_q_std=merged['noise_q_std'], noise_dq_std=merged['noise_dq_std'],
-            jitter_std=merged['jitter_std'], seed=merged['seed'])
+            jitter_std=merged['jitter_std'], seed=merged['seed'],
+            delay_samples=merged['actuation_delay_samples'])
     except ValueError as error:
         text = str(error)
         for field, parameter in _SCENARIO_FIELD_PARAMETER.items():

@@ -27,6 +27,7 @@ import math
 
 from .. import topics
 from ..laws import LAW_PARAMETERS as _LAW_PARAMETERS
+from ..laws.tde import MAX_DELAY_SAMPLES
 from ..params import Param, by_name
 from ..sim.scenario import SCENARIOS, Scenario
 
@@ -125,6 +126,9 @@ PLANT_PARAMETERS = (
     Param('inner_step_s', 'float', PAPER.inner_step,
           "largest integration step (s); 0 = the arm's own (RK4 0.5 ms on anat3, 1 ms on "
           'MuJoCo arms); at most 1 / rate_hz', **_NONNEG),
+    Param('actuation_delay_samples', 'int', 0, 'lockstep: a command acts this many samples '
+          'after the state it answers (zero torque before); a driver that forwards commands '
+          'at its next cycle is 1 late', low=0, high=MAX_DELAY_SAMPLES),
 )
 
 # --- controller -------------------------------------------------------------------------------

@@ -149,6 +149,7 @@ class RefusalReason(enum.Enum):
     LAW = 'refused by the law'
     STALE = 'older than max_state_age_s'
     SUPERSEDED = 'a newer state was answered'
+    SUPERVISOR = 'stopped by the supervisor'
 
 
 class StateSample(NamedTuple):
@@ -384,6 +385,11 @@ class ControllerCore:
         self._timed_out = False                       # the last stop was a state timeout
         self._last_age: float | None = None           # age of the last state answered (s)
         self.late_feedbacks = 0
+        self._supervisor_stop: str | None = None  # why the supervisor stopped the arm
+        self.supervisor_stopped: Stop | None = None  # its Stop, until the node takes it
+        #: tde_torque measured, and the last state carried no usable effort (the command
+        #: sent was fed back instead): the node warns
+        self.effort_missing = False
         self.answered = self.refused = self.repeated = self.stops = self.timeouts = 0
         self.refusals = dict.fromkeys(RefusalReason, 0)
 
@@ -520,6 +526,8 @@ class ControllerCore:
         Command or Refused
         """
         stamp_ns = int(stamp_ns)
+        if self._supervisor_stop is not None:
+            return self._refuse(stamp_ns, RefusalReason.SUPERVISOR, self._supervisor_stop)
         if self._active and stamp_ns == self._last_ns:
             self.repeated += 1
             return replace(self._last_command, repeat=True, start=None)
@@ -568,7 +576,11 @@ class ControllerCore:
                 q_d, dq_d, ddq_d, _ = hold.evaluate(t)
             else:
                 q_d, dq_d, ddq_d, _ = self._generator.evaluate(t)
-            tau = self._law.update(t, q, dq, q_d, dq_d, ddq_d)
+            acted = None
+            if self._law_settings.tde_torque == 'measured':
+                acted, _ = self._measured_effort(names, effort)
+                self.effort_missing = acted is None
+            tau = self._law.update(t, q, dq, q_d, dq_d, ddq_d, effort=acted)
         except LawError as error:
             self._origin_ns = saved_origin
             if saved_follower is not None:
@@ -595,7 +607,21 @@ class ControllerCore:
         command = Command(stamp_ns, t, tau, q_d, dq_d, ddq_d, q, dq, error_q, dq_d - dq,
                           self._law.signals, goal_id, start)
         self._last_command = command
+        supervisor = self._law.supervisor
+        if supervisor is not None and supervisor.stop_reason is not None:
+            # The supervisor found the loop outside its band at the smallest M̄ it may use:
+            # this command is not sent; the configured stop follows, and states are refused
+            # until the settings change (configure) or the node is reactivated.
+            self._supervisor_stop = f'supervisor: {supervisor.stop_reason}'
+            self.supervisor_stopped = self.stop(self._supervisor_stop)
+            return self._refuse(stamp_ns, RefusalReason.SUPERVISOR, self._supervisor_stop)
         return command
+
+    def take_supervisor_stop(self) -> Stop | None:
+        """The :class:`Stop` the supervisor caused at the last state, once (for the node to
+        send its zero command and report it); None otherwise."""
+        stop, self.supervisor_stopped = self.supervisor_stopped, None
+        return stop
 
     def _start(self, stamp_ns, names, q, effort) -> tuple[Start, Hold | None, tuple]:
         """Start the law at this state: τ_init, the time origin, the reference's anchor.
@@ -879,6 +905,9 @@ class ControllerCore:
             self._checked_resume(resume_after_stop)
         if law.law != self._law_settings.law:
             self._law_fresh = True
+        if self._supervisor_stop is not None:  # new settings: the user has seen the stop
+            self._supervisor_stop = None
+            self._law_fresh = True
         self._law.configure(law)
         self._law_settings = law
         if self._follower is not None:
@@ -921,7 +950,20 @@ class ControllerCore:
             'on_state_timeout': self.on_state_timeout,
             'max_state_age_s': self.max_state_age_s,
             'lockstep': self.lockstep,
+            'supervisor': self.supervisor_report(),
         })
+
+    def supervisor_report(self) -> dict | None:
+        """The supervisor's M̄ in effect, its measured TDE gains, its changes and a stop
+        (None without a supervisor)."""
+        supervisor = self._law.supervisor
+        if supervisor is None:
+            return None
+        return _json_ready({
+            'm_bar': supervisor.m_bar, 'scale': supervisor.scale,
+            'measured_tde_gain': supervisor.measured_gain,
+            'events': [event.to_dict(self.joints) for event in supervisor.events],
+            'stop': self._supervisor_stop})
 
     # --- checks ----------------------------------------------------------------------------
     def _checked_law_settings(self, settings) -> LawSettings:

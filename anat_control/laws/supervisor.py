@@ -41,7 +41,7 @@ PARAMETERS = (
     Param('m_bar_source', 'str', 'constant',
           'constant (m_bar, the paper) or model: M̄(q) = m_bar_model_scale · diag(M(q)) of '
           'the arm model at each sample (the controller\'s model_file or robot_description)',
-          choices=M_BAR_SOURCES, read_only=True),
+          choices=M_BAR_SOURCES, read_only=False),
     Param('m_bar_model_scale', 'float', 0.5,
           's of m_bar_source model: the TDE gain M⁻¹M̄ on an arm that is its model',
           low=0.0, low_inclusive=False, high=2.0, high_inclusive=False, read_only=False),

@@ -291,6 +291,8 @@ class ControllerNode(LifecycleNode):
         self.state_qos = checked['state_qos']
         self.profile_output = checked['profile_output']
         self._profile = ProcessingProfile(PROFILE_SAMPLES if self.profile_output else 0)
+        self._supervisor_seen = 0      # supervisor events already logged
+        self._effort_warned = False
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:
         """Run-time changes of the law and of the trajectory tolerances: each value checked by
@@ -464,6 +466,16 @@ class ControllerNode(LifecycleNode):
     def _log_refusal(self, refusal: Refused):
         if refusal.reason is RefusalReason.SUPERSEDED:
             return  # the normal fate of the older states of a batch; counted in diagnostics
+        stop = self.core.take_supervisor_stop()
+        if stop is not None:  # the supervisor's stop: the configured stop, said once
+            if stop.zero_command is not None:
+                self._command.data = stop.zero_command.tolist()
+                self._command_pub.publish(self._command)
+            self.get_logger().error(f'{stop.reason}: stopped commanding; states are refused '
+                                    'until a parameter is set or the node is configured again')
+            self._publish_settings()
+            self._publish_statuses()
+            return
         self.get_logger().warning(f'state refused ({self.core.refused} so far): '
                                   f'{refusal.message}', throttle_duration_sec=1.0)
 
@@ -478,9 +490,29 @@ class ControllerNode(LifecycleNode):
         self._command_pub.publish(self._command)
         if answer.repeat:  # a re-sent state: the same answer, nothing else
             return
+        self._report_supervisor()
         self._profile.add(time.perf_counter_ns() - started)
         self._publish_answer(msg.header.stamp, answer)
         self._publish_statuses()
+
+    def _report_supervisor(self):
+        """Log what the supervisor changed since the last state and republish the settings
+        (which carry its M̄ and events); warn once when tde_torque measured gets no effort."""
+        core = self.core
+        supervisor = core.law.supervisor
+        if supervisor is not None and len(supervisor.events) > self._supervisor_seen:
+            for event in supervisor.events[self._supervisor_seen:]:
+                self.get_logger().warning(
+                    f'supervisor: {core.joints[event.joint]}: {event.what}: M̄ lowered to '
+                    f'{event.m_bar:.4g}')
+            self._supervisor_seen = len(supervisor.events)
+            self._publish_settings()
+        if core.effort_missing and not self._effort_warned:
+            self._effort_warned = True
+            self.get_logger().warning(
+                'tde_torque is measured but the joint states carry no usable effort: the TDE '
+                'takes the command sent instead (see docs/delay.md for what a driver must '
+                'report)')
 
     def _publish_answer(self, stamp, answer: Command):
         q_d, dq_d, ddq_d = answer.q_d.tolist(), answer.dq_d.tolist(), answer.ddq_d.tolist()

@@ -163,6 +163,12 @@ class PlantNode(Node):
                      'command_max_age_s', 'diagnostics_period_s', 'on_command_timeout'):
             setattr(self, name, checked[name])
         self.clock_mode = checked['clock']
+        if scenario.delay_samples and self.clock_mode != 'lockstep':
+            # In real time the delay is what the link and the host add; a delay in samples
+            # is defined only where a sample is a step of the plant.
+            raise ParameterError(f"parameter 'actuation_delay_samples' "
+                                 f'({scenario.delay_samples}) needs clock lockstep; in real '
+                                 'time the actuation delay is the real one')
         self.scenario_name = checked['scenario']
         self.arm_name = checked['arm']
         self._joint_slots = np.array([self._names.index(j) for j in self._joints])
