@@ -100,7 +100,7 @@ def _settings_doc() -> str:
     return '\n'.join(lines)
 
 
-_FIELD_TYPES = {'per_joint': object, 'float': float, 'int': int, 'str': str}
+_FIELD_TYPES = {'per_joint': object, 'float': float, 'int': int, 'bool': bool, 'str': str}
 LawSettings = make_dataclass(
     'LawSettings',
     [(p.name, _FIELD_TYPES[p.type], field(default=p.default)) for p in LAW_PARAMETERS],
@@ -191,6 +191,9 @@ class TdeLaw:
         self._model_scale = float(settings.m_bar_model_scale)
         self._delay = int(settings.command_delay_samples)
         self._tde_torque = settings.tde_torque
+        self._estimating = bool(settings.estimate_delay) and settings.tde_torque == 'measured'
+        if self._estimating:
+            self._delay_mismatch = np.zeros(tde.MAX_DELAY_SAMPLES + 1)
 
     def reset(self) -> None:
         """Forget every past sample: the next one is a first sample again (a supervisor
@@ -200,6 +203,30 @@ class TdeLaw:
         self._out[...] = math.nan
         if self.supervisor is not None:
             self.supervisor.reset()
+
+    #: Forgetting factor of the delay estimate's mismatch sums (about 50 samples).
+    DELAY_MEMORY = 0.98
+
+    def _estimate_delay(self, effort) -> None:
+        """``estimate_delay``: the lag d whose command, sent d + 1 samples ago, matches the
+        reported effort best, by forgetting sums of |effort − τ_{k−1−d}|; a lag replaces the
+        one in use only when its sum is below half of the other's (one bad sample does not
+        switch it). Sets the kernel's ``command_delay_samples``."""
+        sent = self._state[tde.STATE.sent1:tde.STATE.sent1 + tde.MAX_DELAY_SAMPLES + 1]
+        usable = np.isfinite(effort)
+        mismatch = np.abs(sent[:, usable] - effort[usable]).sum(axis=1)
+        self._delay_mismatch *= self.DELAY_MEMORY
+        self._delay_mismatch += mismatch
+        best = int(np.argmin(self._delay_mismatch))
+        if best != self._delay and \
+                self._delay_mismatch[best] < 0.5 * self._delay_mismatch[self._delay]:
+            self._delay = best
+            self._scalars[tde.SCALARS.command_delay_samples] = best
+
+    @property
+    def delay_samples(self) -> int:
+        """The actuation delay in use (command_delay_samples, or its estimate)."""
+        return self._delay
 
     def _acted(self) -> np.ndarray:
         """The torque eq. (15) will take as having acted over the last period (tde._acted)."""
@@ -214,6 +241,7 @@ class TdeLaw:
             h = float(t) - self._clock[tde.CLOCK.t_prev]
             if h > 0:
                 accel = (np.asarray(dq, dtype=float) - self._state[tde.STATE.dq1]) / h
+                supervisor.delay = self._delay
                 supervisor.observe(float(t), self._acted(), accel,
                                    self._state[tde.STATE.sent1])
         if self._from_model:
@@ -240,10 +268,12 @@ class TdeLaw:
         """
         fed_back = self._state[..., tde.STATE.tau, :]
         replaced = None
-        if effort is not None and self._settings.tde_torque == 'measured':
+        if effort is not None and self._tde_torque == 'measured':
             effort = np.asarray(effort, dtype=float)
             if effort.shape != fed_back.shape:
                 raise LawError(f'effort must have shape {fed_back.shape}, got {effort.shape}')
+            if self._estimating and self.samples > 0:
+                self._estimate_delay(effort)
             replaced = fed_back.copy()
             np.copyto(fed_back, effort, where=np.isfinite(effort))
         if self.batch is None:

@@ -72,7 +72,7 @@ STATE = extend('NtsosmState', tde.STATE, 'sigma', 'phi', 'w0')
 OUT = extend('NtsosmOut', tde.OUT, 'next_sigma', 'next_phi', 'next_w0')
 
 
-@numba.njit(cache=True)
+@numba.njit  # not cached alone: compiled into the cached step_row, keyed by the layouts
 def command(k, h, elapsed, gains, scalars, state, q, dq, q_d, dq_d, ddq_d, out):
     """v_k, σ_k, S_k and the next σ, Φ, W_0 of the sample (see the module docstring)."""
     n = q.shape[0]

@@ -30,7 +30,7 @@ STATE = tde.STATE
 OUT = tde.OUT
 
 
-@numba.njit(cache=True)
+@numba.njit  # not cached alone: compiled into the cached step_row, keyed by the layouts
 def command(k, h, elapsed, gains, scalars, state, q, dq, q_d, dq_d, ddq_d, out):
     """v_k and σ = s of the sample; S is NaN."""
     for j in range(q.shape[0]):

@@ -81,7 +81,7 @@ STATE = extend('StaState', tde.STATE, 'w')
 OUT = extend('StaOut', tde.OUT, 'next_w')
 
 
-@numba.njit(cache=True)
+@numba.njit  # not cached alone: compiled into the cached step_row, keyed by the layouts
 def command(k, h, elapsed, gains, scalars, state, q, dq, q_d, dq_d, ddq_d, out):
     """v_k, σ = s_k (S is NaN) and the next w of the sample (see the module docstring)."""
     for j in range(q.shape[0]):

@@ -11,12 +11,18 @@ The supervisor measures r on the arm itself. Over one period the torque that act
 the acceleration it produced, a_k, obey ``M a_k + H = T_k``; ``H`` (gravity, Coriolis,
 friction) is smooth, so its second difference over three samples is negligible beside that
 of an oscillation, and ``Δ²a_k / Δ²T_k`` is the inverse of the joint's effective inertia.
-Wherever ``|Δ²T_k|`` is large enough to be more than noise (``supervisor_torque_step``,
-a share of the effort limit), ``r̂ = M̄ Δ²a_k / Δ²T_k``. When r̂ exceeds
+Wherever ``|Δ²T_k|`` is large enough to be more than noise (``supervisor_accel_step``
+times M̄), ``r̂ = M̄ Δ²a_k / Δ²T_k``. When r̂ exceeds
 ``supervisor_gain_high`` the joint's M̄ is set at once to what makes r̂ equal
 ``supervisor_gain_target`` (never below ``supervisor_min_scale`` times the configured M̄).
 Smooth tracking and holding still give no such samples, so on an arm that matches its model
 the supervisor changes nothing and the law's arithmetic is the paper's.
+
+An arm much lighter than its model (no rotor inertia where the file assumed some) can put
+r far above the band, where the first samples already throw a joint before any gain can be
+measured. The soft start (``supervisor_start_scale`` < 1) starts the law with a small share of
+M̄, safe on such an arm, and raises it geometrically over ``supervisor_ramp_s``; a joint
+whose gain is found too high on the way stops there (its cap), the others reach their M̄.
 
 A torque held at its effort limit for ``supervisor_pinned_s`` halves that joint's M̄. When
 M̄ is already at its floor and the loop still shows either sign, the supervisor asks for a
@@ -26,12 +32,14 @@ the new M̄) for the log, ``~/settings`` and ``/diagnostics``.
 """
 from __future__ import annotations
 
+import collections
 from dataclasses import dataclass
 import math
 
 import numpy as np
 
 from ..params import Param
+from .tde import MAX_DELAY_SAMPLES
 
 MODES = ('off', 'adapt')
 M_BAR_SOURCES = ('constant', 'model')
@@ -58,16 +66,25 @@ PARAMETERS = (
     Param('supervisor_min_scale', 'float', 0.001,
           'smallest factor the supervisor may put on the configured M̄', low=0.0,
           low_inclusive=False, high=1.0, read_only=False),
-    Param('supervisor_torque_step', 'float', 0.01,
-          'smallest |Δ²τ| that measures r, as a share of the effort limit (of 10 N·m when '
-          'a joint has none)', low=0.0, low_inclusive=False, high=1.0, read_only=False),
+    Param('supervisor_accel_step', 'float', 2.0,
+          'smallest |Δ²τ| / M̄ that measures r (rad/s²): well above what sensor noise gives, '
+          'far below a growing oscillation', low=0.0, low_inclusive=False, high=math.inf,
+          high_inclusive=False, read_only=False),
     Param('supervisor_pinned_s', 'float', 0.2,
           'a torque at its effort limit this long halves that joint\'s M̄ (s)', low=0.0,
           low_inclusive=False, high=math.inf, high_inclusive=False, read_only=False),
+    Param('supervisor_start_scale', 'float', 1.0,
+          'soft start: the share of M̄ the law starts with, rising geometrically to all of it '
+          'over supervisor_ramp_s, each joint stopping where its gain was found too high; '
+          '1 = none', low=0.0, low_inclusive=False, high=1.0, read_only=False),
+    Param('supervisor_ramp_s', 'float', 1.0, 'soft start: how long the rise takes (s)',
+          low=0.0, low_inclusive=False, high=math.inf, high_inclusive=False,
+          read_only=False),
 )
 
-#: The torque scale of a joint without an effort limit (N·m), for supervisor_torque_step.
-UNLIMITED_TORQUE_SCALE = 10.0
+#: A joint whose share in a mode is below this (relative to the leading joint's) is not
+#: lowered with it.
+MIN_SHARE = 0.25
 
 
 @dataclass(frozen=True)
@@ -110,10 +127,17 @@ class Supervisor:
         self.pinned_s = float(settings.supervisor_pinned_s)
         limits = np.broadcast_to(np.asarray(settings.effort_limits, dtype=float), (n,))
         self.limits = limits.copy()
-        self.threshold = settings.supervisor_torque_step * np.where(
-            np.isfinite(limits), limits, UNLIMITED_TORQUE_SCALE)
+        self.accel_step = float(settings.supervisor_accel_step)
         self.configured = np.broadcast_to(np.asarray(settings.m_bar, dtype=float), (n,)).copy()
-        self.m_bar = self.configured.copy()
+        self.start_scale = float(settings.supervisor_start_scale)
+        self.ramp_s = float(settings.supervisor_ramp_s)
+        # The most M̄ each joint may have: the leading joint of a mode found too high stays
+        # where it was put; the others of the mode are lowered by a factor (_lowered) and go
+        # on rising with the soft start.
+        self.cap = self.configured.copy()
+        self._lowered = np.ones(n)
+        self._ramp_from: float | None = None  # law time the soft start began
+        self.m_bar = self.configured * self.start_scale
 
     def reset(self) -> None:
         """Forget the past samples (a restart of the law) and a stop; the lowered M̄ and the
@@ -123,7 +147,18 @@ class Supervisor:
         self._accel = np.full((2, n), math.nan)    # a_{k−1}, a_{k−2}
         self._pinned_since = np.full(n, math.nan)
         self.stop_reason: str | None = None
-        self.measured_gain = np.full(n, math.nan)  # the last r̂ per joint
+        self.measured_gain = np.full(n, math.nan)  # the last r̂, times each joint's share
+        # (Δ²τ, its weight, r̂) of the last samples (None: too weak to measure)
+        self._recent = collections.deque(maxlen=MAX_DELAY_SAMPLES + 2)
+        self.delay = 0  # the actuation delay in samples, set by the law (TdeLaw)
+
+    def _ramp(self, t: float) -> None:
+        """M̄ of the soft start at time t: start_scale · M̄ rising to M̄, under the caps."""
+        if self._ramp_from is None:
+            self._ramp_from = t
+        share = min((t - self._ramp_from) / self.ramp_s, 1.0)
+        self.m_bar = np.minimum(self.configured * self.start_scale ** (1.0 - share)
+                                * self._lowered, self.cap)
 
     @property
     def scale(self) -> np.ndarray:
@@ -133,6 +168,62 @@ class Supervisor:
     def apply_to(self, m_bar) -> np.ndarray:
         """``m_bar`` (a nominal M̄, e.g. taken from a model at this pose) times :attr:`scale`."""
         return np.asarray(m_bar, dtype=float) * self.scale
+
+    def _judge_mode(self, t: float, d2_torque: np.ndarray, d2_accel: np.ndarray) -> bool:
+        """The gain of the mode the torques move in, and M̄ lowered where it lives.
+
+        The TDE loop of all joints is that of M⁻¹M̄, whose eigenvalues are similar to those of
+        the symmetric M̄^½M⁻¹M̄^½. With x = M̄⁻¹Δ²τ (the commanded change of acceleration) and
+        Δ²a = M⁻¹Δ²τ, its Rayleigh quotient along the observed direction is
+
+            r̂ = Σ Δ²τ_j Δ²a_j / Σ Δ²τ_j² / M̄_j,
+
+        which is the eigenvalue when one mode dominates (as a growing one soon does), and
+        joint j's share in it (its participation, the relative sensitivity of r to M̄_j) is
+        p_j = (Δ²τ_j² / M̄_j) / Σ (Δ²τ_i² / M̄_i). On one joint, r̂ = M̄ Δ²a / Δ²τ.
+        """
+        m_bar = self.m_bar
+        weight = d2_torque ** 2 / m_bar
+        total = float(np.sum(weight))
+        # strong: a joint's commanded change of acceleration Δ²τ/M̄ above accel_step (the
+        # TDE passes the measured acceleration's noise on as M̄ times it: the same share of
+        # noise at any M̄, also while the soft start raises it)
+        strong = bool(np.any(np.abs(d2_torque) > self.accel_step * m_bar)) and total > 0
+        gain = float(np.dot(d2_torque, d2_accel)) / total if strong else math.nan
+        share = weight / total if strong else np.zeros_like(weight)
+        if strong:
+            self.measured_gain = gain * share  # what each joint contributes
+        # A TDE mode above its band flips sign every d + 1 samples and grows (d the actuation
+        # delay: its poles are near the (d+1)-th roots of 1 − r < −1): it counts when the
+        # samples d + 1 apart both measure it above the band, with Δ²τ opposed and growing.
+        # Smooth motion and noise give single samples of any ratio, and the shake left by a
+        # mode whose M̄ was just lowered decays; neither counts.
+        self._recent.append((d2_torque, total, gain) if strong else None)
+        lag = min(self.delay, len(self._recent) - 1)
+        previous = self._recent[-2 - lag] if len(self._recent) >= 2 + lag else None
+        if not strong or previous is None or not (
+                gain > self.gain_high and previous[2] > self.gain_high
+                and np.dot(d2_torque, previous[0]) < 0 and total > previous[1]):
+            return False
+        factor = self.gain_target / gain
+        # each joint by its share (the leading one by the whole factor): to first order r
+        # falls by factor^(Σp²/max p), and a mode still too high is found again
+        exponent = share / share.max()
+        exponent[exponent < MIN_SHARE] = 0.0  # not in this mode: left as it is
+        floor = self.min_scale * self.configured
+        lowered = np.maximum(m_bar * factor ** exponent, floor)
+        lead = int(np.argmax(share))
+        if m_bar[lead] <= floor[lead]:
+            self.stop_reason = (f'joint {lead}: TDE gain {gain:.3g} above '
+                                f'{self.gain_high:g} at the smallest M̄ ({floor[lead]:.3g})')
+            return False
+        self._lowered *= lowered / m_bar
+        self.m_bar = lowered
+        self.cap[lead] = min(self.cap[lead], lowered[lead])
+        self._recent.clear()  # judged afresh at the new M̄
+        self.events.append(Event(t, lead, f'TDE gain {gain:.3g} > {self.gain_high:g} '
+                                 f'(share {share[lead]:.2f})', float(lowered[lead])))
+        return True
 
     def observe(self, t: float, acted, accel, tau_sent) -> bool:
         """Take one sample; return whether M̄ changed (then :attr:`m_bar` is the new one).
@@ -151,26 +242,15 @@ class Supervisor:
         if not self.enabled or self.stop_reason is not None:
             return False
         changed = False
+        if self.start_scale < 1.0:
+            before = self.m_bar
+            self._ramp(t)
+            changed = not np.array_equal(before, self.m_bar)
         d2_torque = acted - 2.0 * self._torque[0] + self._torque[1]
         d2_accel = accel - 2.0 * self._accel[0] + self._accel[1]
-        measured = np.flatnonzero(np.abs(d2_torque) > self.threshold)
-        gains = self.m_bar[measured] * d2_accel[measured] / d2_torque[measured]
-        self.measured_gain[measured] = gains
-        if measured.size and np.max(gains) > self.gain_high:
-            # Only the joint of the highest gain is changed at a sample: an oscillating joint
-            # shakes the others through the off-diagonal inertia, so their Δ²a are not their
-            # own; they are judged again once the source has been settled.
-            j = int(measured[np.argmax(gains)])
-            gain = float(np.max(gains))
-            floor = self.min_scale * self.configured[j]
-            if self.m_bar[j] <= floor:
-                self.stop_reason = (f'joint {j}: TDE gain {gain:.3g} above '
-                                    f'{self.gain_high:g} at the smallest M̄ ({floor:.3g})')
-                return changed
-            self.m_bar[j] = max(self.m_bar[j] * self.gain_target / gain, floor)
-            self.events.append(Event(t, j, f'TDE gain {gain:.3g} > {self.gain_high:g}',
-                                     float(self.m_bar[j])))
-            changed = True
+        changed |= self._judge_mode(t, d2_torque, d2_accel)
+        if self.stop_reason is not None:
+            return changed
         pinned = np.abs(tau_sent) >= self.limits
         self._pinned_since[~pinned] = math.nan
         start = pinned & np.isnan(self._pinned_since)
@@ -181,7 +261,7 @@ class Supervisor:
                 self.stop_reason = (f'joint {j}: torque at its limit for {self.pinned_s:g} s '
                                     f'at the smallest M̄ ({floor:.3g})')
                 return changed
-            self.m_bar[j] = max(0.5 * self.m_bar[j], floor)
+            self.m_bar[j] = self.cap[j] = max(0.5 * self.m_bar[j], floor)
             self._pinned_since[j] = t
             self.events.append(Event(t, int(j), f'torque at its limit for {self.pinned_s:g} s',
                                      float(self.m_bar[j])))

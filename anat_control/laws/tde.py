@@ -75,6 +75,10 @@ PARAMETERS = (
           'actuation delay d in whole samples: a command acts d samples after the state it '
           'answers; used by tde_torque delayed and by delay_compensation predict',
           low=0, high=MAX_DELAY_SAMPLES, read_only=False),
+    Param('estimate_delay', 'bool', False,
+          'with tde_torque measured: take as command_delay_samples the lag at which the '
+          'commands sent best match the effort the driver reports (the prediction then needs '
+          'no delay set); docs/delay.md', read_only=False),
     Param('delay_compensation', 'str', 'none',
           'none, or predict: the law acts on the state predicted at the time its command '
           'will act (command_delay_samples later, the last acceleration held); docs/delay.md',
@@ -83,7 +87,7 @@ PARAMETERS = (
 
 GAINS = rows('TdeGains', 'm_bar', 'effort_limits', 'tau_init')
 SCALARS = rows('TdeScalars', 'lowpass_gamma', 'accel_estimate', 'tde_torque',
-               'command_delay_samples', 'delay_compensation')
+               'command_delay_samples', 'estimate_delay', 'delay_compensation')
 # q̇_{k−1}, q̇_{k−2}, q_{k−1}, q_{k−2}, q_{k−3}, τ_{k−1} (fed back: the command or what
 # TdeLaw.applied reported), then the commands as sent, τ_{k−1} … τ_{k−1−MAX_DELAY_SAMPLES}
 STATE = rows('TdeState', 'dq1', 'dq2', 'q1', 'q2', 'q3', 'tau', 'sent1', 'sent2', 'sent3',

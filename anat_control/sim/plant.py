@@ -28,7 +28,8 @@ class Plant:
     The torque applied is the command clamped to the arm's effort limits: that is what
     ``applied`` holds and what a driver reports as the joint effort. With the scenario's
     ``delay_samples`` d, :meth:`advance` applies the command it was given d calls earlier
-    (zero before that): an actuation delay of d samples.
+    (the scenario's ``initial_effort``, zero by default, before that): an actuation delay of
+    d samples.
     """
 
     def __init__(self, scenario: Scenario):
@@ -51,9 +52,11 @@ class Plant:
     def reset(self) -> None:
         self.time_ns = 0
         self.arm.reset(self.scenario.q0, self.scenario.initial_velocities)
-        self.applied = np.zeros(self.n_joints)
         self._noise = np.random.default_rng(self.scenario.seed)
-        self._in_flight = collections.deque(np.zeros(self.n_joints)
+        before = np.zeros(self.n_joints) if self.scenario.initial_effort is None else \
+            np.asarray(self.scenario.initial_effort, dtype=float)
+        self.applied = self.arm.clamp(before)  # what a driver reports before any command
+        self._in_flight = collections.deque(before.copy()
                                             for _ in range(self.scenario.delay_samples))
 
     @property

@@ -44,6 +44,9 @@ class Scenario:
         from sample k + d (until then the plant applies the older commands, zero before the
         first). 0 = none (the paper). A real driver that forwards a command at its next
         cycle is one sample late.
+    initial_effort : N·m per joint, or None (zero): what the plant applies until the first
+        command acts (a driver holding the arm before the controller starts: its holding
+        torque).
     """
 
     name: str = 'paper'
@@ -61,6 +64,7 @@ class Scenario:
     jitter_std: float = 0.0
     seed: int = 0
     delay_samples: int = 0
+    initial_effort: tuple | None = None
 
     def __post_init__(self):
         for name in ('duration', 'control_period'):
@@ -78,7 +82,7 @@ class Scenario:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ValueError(f'{name} must be >= 0, got {value!r}')
-        for name in ('q0', 'dq0'):
+        for name in ('q0', 'dq0', 'initial_effort'):
             value = getattr(self, name)
             if value is None:
                 continue
@@ -86,6 +90,9 @@ class Scenario:
             if not value or not all(math.isfinite(v) for v in value):
                 raise ValueError(f'{name} must be finite numbers, one per joint, got {value!r}')
             object.__setattr__(self, name, value)
+        if self.initial_effort is not None and len(self.initial_effort) != len(self.q0):
+            raise ValueError(f'initial_effort ({len(self.initial_effort)} values) and q0 '
+                             f'({len(self.q0)}) differ in length')
         if self.dq0 is not None and len(self.dq0) != len(self.q0):
             raise ValueError(f'dq0 ({len(self.dq0)} values) and q0 ({len(self.q0)}) differ '
                              'in length')

@@ -28,7 +28,11 @@ def reference_of(scenario: Scenario):
 def scenario_law(scenario: Scenario, settings: LawSettings, n_joints: int):
     """The law of a run: with ``m_bar_source`` ``model`` it takes M(q) from the scenario's arm
     model as the controller has it, *without* the run's perturbation (the controller knows
-    the model file, not the arm)."""
+    the model file, not the arm); a scenario's ``initial_effort`` is its τ_init, as the
+    controller starts from the effort the driver reports."""
+    if scenario.initial_effort is not None:
+        # the controller starts bumpless from the effort the driver reports (ControllerCore)
+        settings = settings.replace(tau_init=list(scenario.initial_effort))
     inertia_model = None
     if settings.m_bar_source == 'model':
         inertia_model = load_arm(scenario.arm, max_step=scenario.inner_step).mass_matrix

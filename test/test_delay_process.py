@@ -1,0 +1,59 @@
+"""An arm that is not its model, through the nodes: a lockstep plant one sample late and a
+controller whose M̄ is six times too large on a wrist, as separate processes over Fast DDS.
+
+The controller takes the torque that acted from the effort the plant reports
+(``tde_torque: measured``), predicts the state one sample ahead and runs the supervisor; the
+run must be the offline run of the same settings (lockstep stays exact with a delay), the
+supervisor must lower the wrist's M̄ within 0.5 s and say so in its log, and the arm must
+track.
+"""
+from __future__ import annotations
+
+import numpy as np
+from test_nodes_process import EXACT, START_TIMEOUT_S, probed_lockstep_states
+
+from anat_control.configuration import arm_file, controller_reference, offline_run
+from anat_control.configuration.files import check_parameter_file
+from anat_control.sim.simulate import simulate
+
+DURATION_S = 6.0
+SETTLE_S = 5.0
+RATE_HZ = 100.0
+WRIST = 5  # wrist_3_joint
+
+
+def test_a_late_plant_and_a_wrong_wrist_mbar_run_as_offline_and_are_settled(nodes):
+    params = arm_file('ur5e')
+    values = check_parameter_file(params)['anat_controller']
+    joints = values['joints']
+    m_bar = np.array(values['m_bar'], dtype=float)
+    m_bar[WRIST] *= 6.0
+    options = {'tde_torque': 'measured', 'command_delay_samples': 1,
+               'delay_compensation': 'predict', 'supervisor': 'adapt'}
+    controller = nodes.node(
+        'controller', 'controller', 'lockstep:=true', 'state_qos:=reliable',
+        'state_timeout_s:=0.0', f'm_bar:={m_bar.tolist()}',
+        *(f'{name}:={value}' for name, value in options.items()), config=params)
+    probe = nodes.probe('probe', '/joint_states:JointState')
+    plant = nodes.node('plant', 'plant', 'clock:=lockstep', f'duration_s:={DURATION_S}',
+                       'start_subscribers:=2', 'actuation_delay_samples:=1', config=params)
+    assert plant.wait_exit(START_TIMEOUT_S + 60) == 0, plant.tail() + controller.tail()
+    assert controller.stop() == 0, controller.tail()
+    samples = round(DURATION_S * RATE_HZ)
+    k, position, _ = probed_lockstep_states(probe, joints, samples)
+
+    scenario, settings = offline_run(params, duration=DURATION_S)
+    offline = simulate(scenario.replace(delay_samples=1),
+                       settings.replace(m_bar=m_bar.tolist(), **options))
+    assert np.max(np.abs(position - offline.q[k])) <= EXACT
+    events = offline.settings['supervisor']['events']
+    wrist = [e for e in events if e['joint'] == joints[WRIST]]
+    assert wrist and wrist[0]['t'] <= 0.5, events
+    assert f'supervisor: {joints[WRIST]}' in controller.text(), controller.tail()
+
+    reference = controller_reference(values, len(joints))
+    t = k / RATE_HZ
+    desired = np.array([reference.evaluate(time)[0] for time in t])
+    after = t >= SETTLE_S
+    rms = np.sqrt(np.mean((position[after] - desired[after]) ** 2, axis=0))
+    assert np.all(rms <= 2e-3), f'RMS after {SETTLE_S:g} s: {rms}'
