@@ -8,6 +8,7 @@ units as docs/delay.md §1 states it, independently of the module's matrix.
 """
 import itertools
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,6 +25,7 @@ from anat_control.tuning.delay_band import (
 from anat_control.tuning.rule import ntsosm_pd_gains, stable_tde_gains, tde_loop_matrix
 
 LAMBDA1, LAMBDA3 = 5.0, 30.0
+BENCH = Path(__file__).resolve().parents[1] / 'bench'
 
 
 def pd_gains(c):
@@ -157,6 +159,26 @@ def test_a_direct_simulation_decays_inside_the_band_and_grows_outside(period, c,
             rate = math.log(trace[-tenth:].max() / trace[-6 * tenth:-5 * tenth].max()) / \
                 (5 * tenth)
             assert rate == pytest.approx(math.log(radius), rel=0.1), (r, rate)
+
+
+@pytest.mark.parametrize('variant', VARIANTS)
+def test_anat3_held_with_a_one_sample_delay_is_stable_where_the_band_says(variant,
+                                                                         monkeypatch):
+    # The package's arm and law (ANAT-3, TDC with the loop's PD gains at c = λ1, 100 Hz,
+    # M̄ = s · diag M(q0)) with the torque applied one sample late (bench/bench_delay_band.py
+    # runs the same check with a bisection on s): the hold decays for s 5 % inside either end
+    # of the scales the band predicts and grows 5 % outside.
+    monkeypatch.syspath_prepend(str(BENCH))
+    from bench_delay_band import hold_growth, mode_gains
+
+    gains = mode_gains()
+    low, high = stable_band(0.01, LAMBDA1, LAMBDA3, delay_samples=1, variant=variant)
+    s_low, s_high = low / gains[0], high / gains[-1]
+    assert s_low < s_high
+    for scale, inside in ((s_low / 1.05, False), (s_low * 1.05, True),
+                          (s_high / 1.05, True), (s_high * 1.05, False)):
+        growth = hold_growth(scale, 100.0, 1, variant)
+        assert (growth < 0) == inside, (scale, growth)
 
 
 def test_bad_arguments_are_refused():

@@ -1,0 +1,247 @@
+"""The band of stable TDE gains with an actuation delay, and its check on ANAT-3 (docs/delay.md).
+
+Run by hand::
+
+    python bench/bench_delay_band.py            # table, bench/results/delay_band.json,
+                                                # docs/figures/delay_band.png
+    python bench/bench_delay_band.py --no-arm   # the bands only (seconds)
+
+Bands: :func:`anat_control.tuning.delay_band.stable_band` at 100 Hz and 1 kHz, d = 0, 1, 2,
+λ1 = 5, λ3 = 30, for c = λ1 (the terminal term faded or bounded away), c = 20 and c = 45
+(λ1 + ANAT-3's ``terminal_gain_limit`` of 40/s), for the three TDE torques.
+
+Arm check: ANAT-3 held at q0 = (0.6, −0.4, 0.5) by TDC with the gains of the loop at c = λ1
+(``K_d = c + λ3``, ``K_p = c λ3``: exactly the PD law of docs/hold.md §2.1), M̄ = s ·
+diag(M(q0)), the torque sent at sample k applied by the arm over [t_{k+d}, t_{k+d+1}] (a
+FIFO of d commands, the arm holding τ_init before the start). The band predicts the scales s
+whose every mode r = s · e (e the eigenvalues of M(q0)⁻¹ diag M(q0)) is stable; the run finds
+the edges of s by bisection on the sign of the measured growth rate of |q − q0|.
+"""
+from __future__ import annotations
+
+import argparse
+import collections
+import math
+from pathlib import Path
+import time
+
+from common import git_commit, machine_info, utc_date, write_json
+import matplotlib
+
+matplotlib.use('Agg')
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from anat_control.arms import load_arm  # noqa: E402
+from anat_control.laws import LawSettings, make_law  # noqa: E402
+from anat_control.tuning.delay_band import VARIANTS, pure_tde_limit, stable_band  # noqa: E402
+from anat_control.tuning.rule import tde_gains  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent
+RESULTS = ROOT / 'results'
+FIGURES = ROOT.parent / 'docs' / 'figures'
+
+LAMBDA1, LAMBDA3 = 5.0, 30.0
+RATES = (100.0, 1000.0)
+DELAYS = (0, 1, 2)
+C_VALUES = (5.0, 20.0, 45.0)
+Q0 = (0.6, -0.4, 0.5)
+START_ERROR = 1e-4     # rad on every joint: excites every mode
+RUN_S = 30.0           # simulated time of one hold (3000 samples at 100 Hz)
+GROWN = 100.0          # a deviation of GROWN × START_ERROR has left the linear range
+# The arm checks: (rate, d) at c = λ1.
+ARM_CASES = ((100.0, 1), (100.0, 2), (1000.0, 1))
+
+
+def band_table() -> list[dict]:
+    rows = []
+    for rate in RATES:
+        for delay in DELAYS:
+            for c in C_VALUES:
+                for variant in VARIANTS:
+                    low, high = stable_band(1.0 / rate, LAMBDA1, LAMBDA3, c=c,
+                                            delay_samples=delay, variant=variant)
+                    rows.append({'rate_hz': rate, 'delay_samples': delay, 'c': c,
+                                 'variant': variant, 'r_low': low, 'r_high': high})
+    return rows
+
+
+# --- the arm ----------------------------------------------------------------------------
+
+def hold_growth(scale: float, rate: float, delay: int, variant: str, c: float = LAMBDA1,
+                run_s: float = RUN_S) -> float:
+    """Growth rate (1/sample) of max_j |q_j − q0_j| of ANAT-3 held at :data:`Q0`.
+
+    ``commanded`` is the law as it is (τ_{k−1} fed back); ``delayed`` reports the torque
+    that acted with ``TdeLaw.applied``; ``predicted`` adds to that the PD law's change for
+    the state predicted at t_{k+d} with the law's own Ĥ_k and M̄ (the law is TDC, linear in
+    the state).
+
+    The rate compares the largest deviation over the last tenth of the run with that over
+    the sixth tenth: > 0 when the hold is unstable. A run stops once the deviation reaches
+    ``GROWN × START_ERROR`` (the rate is then that of the growth so far); one that decays
+    below ``START_ERROR / GROWN`` takes the rate of its whole decay (roundoff is flat).
+    """
+    arm = load_arm('anat3')
+    q0 = np.array(Q0)
+    mass = arm.mass_matrix(q0)
+    m_bar = scale * np.diag(mass)
+    hold_torque = arm.gravity(q0)
+    kd, kp = c + LAMBDA3, c * LAMBDA3
+    law = make_law(LawSettings(law='tdc', tdc_kd=kd, tdc_kp=kp, m_bar=m_bar.tolist(),
+                               tau_init=hold_torque.tolist()), n_joints=3)
+    h = 1.0 / rate
+    samples = round(run_s * rate)
+    arm.reset(q0 + START_ERROR, np.zeros(3))
+    pending = collections.deque([hold_torque.copy() for _ in range(delay)])  # sent, not acted
+    zero = np.zeros(3)
+    deviation = np.empty(samples)
+    for k in range(samples):
+        q, dq = arm.q, arm.dq
+        tau = law.update(k * h, q, dq, q0, zero, zero)
+        if variant == 'predicted' and k > 0 and delay > 0:
+            h_hat = law.signals['h_hat']
+            q_pred, dq_pred = q.copy(), dq.copy()
+            for sent in pending:                       # τ_{k−d}, …, τ_{k−1}, oldest first
+                accel = (sent - h_hat) / m_bar
+                q_pred += dq_pred * h + 0.5 * accel * h * h
+                dq_pred += accel * h
+            tau = tau + m_bar * (-kd * (dq_pred - dq) - kp * (q_pred - q))
+        pending.append(tau)
+        acting = pending.popleft()
+        if variant != 'commanded':
+            law.applied(acting)                        # fed back as τ_{k−1} at k + 1
+        arm.advance(acting, k * h, h)
+        deviation[k] = np.max(np.abs(arm.q - q0))
+        if not deviation[k] < GROWN * START_ERROR:    # grown out of the linear range
+            return math.log(deviation[k] / START_ERROR) / (k + 1) if deviation[k] < math.inf \
+                else math.inf
+    tenth = samples // 10
+    late = deviation[-tenth:].max()
+    if late < START_ERROR / GROWN:                    # decayed towards roundoff
+        return math.log(late / START_ERROR) / samples
+    return math.log(late / deviation[-5 * tenth:-4 * tenth].max()) / (4 * tenth)
+
+
+def mode_gains() -> np.ndarray:
+    """The eigenvalues e of M(q0)⁻¹ diag(M(q0)) for ANAT-3: M̄ = s · diag M(q0) puts its
+    modes at r = s · e."""
+    mass = load_arm('anat3').mass_matrix(np.array(Q0))
+    return tde_gains(mass[None], np.diag(mass))[0]
+
+
+def simulated_edge(stable_scale: float, unstable_scale: float, rate: float, delay: int,
+                   variant: str, steps: int) -> float:
+    """Bisection (in log s) between a stable and an unstable scale."""
+    for _ in range(steps):
+        mid = math.sqrt(stable_scale * unstable_scale)
+        if hold_growth(mid, rate, delay, variant) < 0:
+            stable_scale = mid
+        else:
+            unstable_scale = mid
+    return math.sqrt(stable_scale * unstable_scale)
+
+
+def arm_check() -> list[dict]:
+    gains = mode_gains()
+    rows = []
+    for rate, delay in ARM_CASES:
+        steps = 8 if rate > 100 else 11
+        for variant in VARIANTS:
+            low, high = stable_band(1.0 / rate, LAMBDA1, LAMBDA3, delay_samples=delay,
+                                    variant=variant)
+            row = {'rate_hz': rate, 'delay_samples': delay, 'variant': variant,
+                   'mode_gains': gains.tolist(), 'r_low': low, 'r_high': high}
+            if math.isnan(low) or low / gains[0] >= high / gains[-1]:
+                # no scale puts every mode in the band: the hold must grow at every s tried
+                trial = [0.05, 0.1, 0.2, 0.4, 0.8, 1.6]
+                row['predicted_s'] = None
+                row['growth_at_s'] = {s: hold_growth(s, rate, delay, variant) for s in trial}
+            else:
+                s_low, s_high = low / gains[0], high / gains[-1]
+                row['predicted_s'] = [s_low, s_high]
+                row['simulated_s'] = [
+                    simulated_edge(s_low * 1.25, s_low / 1.25, rate, delay, variant, steps),
+                    simulated_edge(s_high / 1.1, s_high * 1.1, rate, delay, variant, steps)]
+            rows.append(row)
+            print(_arm_line(row), flush=True)
+    return rows
+
+
+def _arm_line(row: dict) -> str:
+    head = f'{row["rate_hz"]:6.0f} Hz  d={row["delay_samples"]}  {row["variant"]:<10}'
+    if row['predicted_s'] is None:
+        growth = ', '.join(f's={s:g}: {g:+.2e}' for s, g in row['growth_at_s'].items())
+        return f'{head} no s predicted; growth/sample {growth}'
+    (p_low, p_high), (s_low, s_high) = row['predicted_s'], row['simulated_s']
+    return (f'{head} s predicted {p_low:.4f}-{p_high:.4f}  simulated {s_low:.4f}-{s_high:.4f}'
+            f'  ({100 * (s_low / p_low - 1):+.1f} %, {100 * (s_high / p_high - 1):+.1f} %)')
+
+
+# --- figure -----------------------------------------------------------------------------
+
+def figure(path: Path) -> None:
+    cs = np.geomspace(2.0, 300.0, 28)
+    colours = {'commanded': 'tab:red', 'delayed': 'tab:blue', 'predicted': 'tab:green'}
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
+    for ax, rate in zip(axes, RATES, strict=True):
+        h = 1.0 / rate
+        for delay, style in ((0, '-'), (1, '-'), (2, '--')):
+            for variant in (VARIANTS[:1] if delay == 0 else VARIANTS):
+                edges = np.array([stable_band(h, LAMBDA1, LAMBDA3, c=c, delay_samples=delay,
+                                              variant=variant, grid=600) for c in cs])
+                colour = 'black' if delay == 0 else colours[variant]
+                label = 'd = 0 (hold.md)' if delay == 0 else f'd = {delay}, {variant}'
+                ax.plot(cs, edges[:, 0], style, color=colour, label=label, lw=1.3)
+                ax.plot(cs, edges[:, 1], style, color=colour, lw=1.3)
+        ax.axvline(LAMBDA1, color='grey', lw=0.8, ls=':')
+        ax.set_xscale('log')
+        ax.set_yscale('log')
+        ax.set_xlabel('c (1/s): λ1 plus the terminal term\'s local gain')
+        ax.set_title(f'{rate:g} Hz, λ3 = {LAMBDA3:g}: stable r between the two lines')
+        ax.grid(True, which='both', alpha=0.3)
+    axes[0].set_ylabel('r = eigenvalue of M⁻¹M̄')
+    axes[0].set_ylim(1e-3, 2.5)
+    axes[1].legend(fontsize=8, loc='lower right')
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--no-arm', action='store_true', help='skip the ANAT-3 check')
+    parser.add_argument('--out', type=Path, default=RESULTS / 'delay_band.json')
+    parser.add_argument('--figure', type=Path, default=FIGURES / 'delay_band.png')
+    args = parser.parse_args(argv)
+    started = time.perf_counter()
+
+    rows = band_table()
+    print(f'{"rate":>6} {"d":>2} {"c":>5}  ' + '  '.join(f'{v:>17}' for v in VARIANTS))
+    for i in range(0, len(rows), len(VARIANTS)):
+        group = rows[i:i + len(VARIANTS)]
+        first = group[0]
+        cells = '  '.join(f'{g["r_low"]:7.4f} - {g["r_high"]:6.4f}' if math.isfinite(g['r_low'])
+                          else f'{"empty":>17}' for g in group)
+        print(f'{first["rate_hz"]:6.0f} {first["delay_samples"]:2d} {first["c"]:5.0f}  {cells}')
+    pure = {d: {v: pure_tde_limit(d, v) for v in VARIANTS} for d in DELAYS}
+    print('TDE alone (v = 0), largest stable r: ' +
+          ', '.join(f'd={d}: {pure[d]["commanded"]:.4f} (commanded), 2 (others)'
+                    for d in DELAYS))
+
+    arm = [] if args.no_arm else arm_check()
+    figure(args.figure)
+    write_json(args.out, {
+        'benchmark': 'delay_band', 'date': utc_date(), 'git_commit': git_commit(),
+        'machine': machine_info(affinity=False),
+        'config': {'lambda1': LAMBDA1, 'lambda3': LAMBDA3, 'rates_hz': RATES,
+                   'delays': DELAYS, 'c': C_VALUES, 'arm': 'anat3', 'q0': Q0,
+                   'start_error_rad': START_ERROR, 'run_s': RUN_S},
+        'bands': rows, 'pure_tde_limit': pure, 'arm_check': arm,
+        'wall_s': time.perf_counter() - started})
+    print(f'wrote {args.out} and {args.figure}')
+
+
+if __name__ == '__main__':
+    main()
