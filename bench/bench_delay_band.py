@@ -34,7 +34,12 @@ import numpy as np  # noqa: E402
 
 from anat_control.arms import load_arm  # noqa: E402
 from anat_control.laws import LawSettings, make_law  # noqa: E402
-from anat_control.tuning.delay_band import VARIANTS, pure_tde_limit, stable_band  # noqa: E402
+from anat_control.tuning.delay_band import (  # noqa: E402
+    VARIANTS,
+    pure_tde_limit,
+    stable_band,
+    terminal_gain_bound,
+)
 from anat_control.tuning.rule import tde_gains  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent
@@ -49,6 +54,9 @@ Q0 = (0.6, -0.4, 0.5)
 START_ERROR = 1e-4     # rad on every joint: excites every mode
 RUN_S = 30.0           # simulated time of one hold (3000 samples at 100 Hz)
 GROWN = 100.0          # a deviation of GROWN × START_ERROR has left the linear range
+# The range of r = eig(M(q)⁻¹M̄) over each arm's reference and hold pose with its file's M̄
+# (docs/hold.md §6), for the bound on terminal_gain_limit with a delay.
+ARM_RANGES = {'anat3': (0.216, 1.265), 'ur5e': (0.150, 1.006), 'panda': (0.120, 1.065)}
 # The arm checks: (rate, d) at c = λ1.
 ARM_CASES = ((100.0, 1), (100.0, 2), (1000.0, 1))
 
@@ -64,6 +72,15 @@ def band_table() -> list[dict]:
                     rows.append({'rate_hz': rate, 'delay_samples': delay, 'c': c,
                                  'variant': variant, 'r_low': low, 'r_high': high})
     return rows
+
+
+def gain_bound_table() -> list[dict]:
+    """The largest terminal_gain_limit G for each arm's range of r, rate, d and variant."""
+    return [{'arm': arm, 'rate_hz': rate, 'delay_samples': delay, 'variant': variant,
+             'G_bound': terminal_gain_bound(LAMBDA1, LAMBDA3, 1.0 / rate, gains, delay,
+                                            variant)}
+            for arm, gains in ARM_RANGES.items() for rate in RATES for delay in DELAYS
+            for variant in VARIANTS]
 
 
 # --- the arm ----------------------------------------------------------------------------
@@ -230,6 +247,15 @@ def main(argv=None) -> None:
           ', '.join(f'd={d}: {pure[d]["commanded"]:.4f} (commanded), 2 (others)'
                     for d in DELAYS))
 
+    bounds = gain_bound_table()
+    print('largest terminal_gain_limit G (1/s) for the arm files\' range of r '
+          '(commanded / delayed / predicted):')
+    for i in range(0, len(bounds), len(VARIANTS)):
+        group = bounds[i:i + len(VARIANTS)]
+        print(f'  {group[0]["arm"]:<6} {group[0]["rate_hz"]:6.0f} Hz  '
+              f'd={group[0]["delay_samples"]}  '
+              + ' / '.join(f'{g["G_bound"]:7.1f}' for g in group))
+
     arm = [] if args.no_arm else arm_check()
     figure(args.figure)
     write_json(args.out, {
@@ -238,7 +264,8 @@ def main(argv=None) -> None:
         'config': {'lambda1': LAMBDA1, 'lambda3': LAMBDA3, 'rates_hz': RATES,
                    'delays': DELAYS, 'c': C_VALUES, 'arm': 'anat3', 'q0': Q0,
                    'start_error_rad': START_ERROR, 'run_s': RUN_S},
-        'bands': rows, 'pure_tde_limit': pure, 'arm_check': arm,
+        'bands': rows, 'pure_tde_limit': pure, 'arm_ranges': ARM_RANGES,
+        'terminal_gain_bounds': bounds, 'arm_check': arm,
         'wall_s': time.perf_counter() - started})
     print(f'wrote {args.out} and {args.figure}')
 

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from anat_control.laws.ntsosm import terminal_gain_bound as undelayed_terminal_gain_bound
 from anat_control.tuning.delay_band import (
     VARIANTS,
     characteristic_polynomial,
@@ -21,6 +22,7 @@ from anat_control.tuning.delay_band import (
     pure_tde_limit,
     stable_band,
     stable_intervals,
+    terminal_gain_bound,
 )
 from anat_control.tuning.rule import ntsosm_pd_gains, stable_tde_gains, tde_loop_matrix
 
@@ -179,6 +181,25 @@ def test_anat3_held_with_a_one_sample_delay_is_stable_where_the_band_says(varian
                           (s_high / 1.05, True), (s_high * 1.05, False)):
         growth = hold_growth(scale, 100.0, 1, variant)
         assert (growth < 0) == inside, (scale, growth)
+
+
+def test_the_terminal_gain_bound_is_hold_md_s_at_no_delay_and_keeps_the_range_stable():
+    for gains in ((0.216, 1.265), (0.150, 1.006), (0.120, 1.065)):   # hold.md §6's arms
+        for h in (0.01, 0.002):
+            assert terminal_gain_bound(LAMBDA1, LAMBDA3, h, gains) == pytest.approx(
+                undelayed_terminal_gain_bound(LAMBDA1, LAMBDA3, h, gains), rel=1e-8)
+            for variant in VARIANTS:
+                bound = terminal_gain_bound(LAMBDA1, LAMBDA3, h, gains, 1, variant)
+                if bound == 0.0:     # even c = λ1 leaves an end of the range unstable
+                    low, high = stable_band(h, LAMBDA1, LAMBDA3, delay_samples=1,
+                                            variant=variant)
+                    assert math.isnan(low) or not (low < gains[0] and gains[1] < high)
+                    continue
+                for c, inside in ((LAMBDA1 + 0.99 * bound, True),
+                                  (LAMBDA1 + 1.01 * bound, False)):
+                    low, high = stable_band(h, LAMBDA1, LAMBDA3, c=c, delay_samples=1,
+                                            variant=variant)
+                    assert (low < gains[0] and gains[1] < high) == inside, (variant, c)
 
 
 def test_bad_arguments_are_refused():

@@ -231,3 +231,46 @@ def stable_band(period: float, lambda1: float, lambda3: float, c: float | None =
         raise ValueError(f'the stable set of r is not an interval for h={period}, c={c}, '
                          f'd={delay_samples}, {variant}: {pieces}')
     return Band(*pieces[0])
+
+
+def terminal_gain_bound(lambda1: float, lambda3: float, period: float,
+                        tde_gain_range: tuple[float, float], delay_samples: int = 0,
+                        variant: str = 'commanded') -> float:
+    """The largest ``terminal_gain_limit`` G keeping every TDE gain of a range stable, with delay.
+
+    :func:`anat_control.laws.ntsosm.terminal_gain_bound` (docs/hold.md §6) for d samples of
+    delay: the largest G such that both ends of ``tde_gain_range`` have a loop radius < 1 at
+    ``c = λ1 + G`` (the stable set being one interval, the whole range is then stable; the
+    band narrows as c grows, so the bound is found by bisection on c).
+
+    Returns
+    -------
+    float
+        The bound on G (1/s), to 1e-9 relative; 0 if even c = λ1 leaves an end unstable.
+    """
+    for name, value in (('lambda1', lambda1), ('lambda3', lambda3)):
+        if not (math.isfinite(value) and value > 0):
+            raise ValueError(f'{name} must be a finite number > 0, got {value!r}')
+    low, high = (float(r) for r in tde_gain_range)
+    if not (0.0 < low <= high):
+        raise ValueError(f'tde_gain_range must be (low, high) with 0 < low <= high, got '
+                         f'{tuple(tde_gain_range)!r}')
+
+    def stable(c: float) -> bool:
+        return all(loop_radius(r, period, c + lambda3, c * lambda3, delay_samples, variant) < 1
+                   for r in (low, high))
+
+    if not stable(lambda1):
+        return 0.0
+    inside, outside = lambda1, 2.0 * lambda1
+    while stable(outside):
+        inside, outside = outside, 2.0 * outside
+        if outside > 1e9:
+            return math.inf
+    while outside - inside > 1e-9 * inside:
+        mid = 0.5 * (inside + outside)
+        if stable(mid):
+            inside = mid
+        else:
+            outside = mid
+    return inside - lambda1
