@@ -55,8 +55,9 @@ START_ERROR = 1e-4     # rad on every joint: excites every mode
 RUN_S = 30.0           # simulated time of one hold (3000 samples at 100 Hz)
 GROWN = 100.0          # a deviation of GROWN × START_ERROR has left the linear range
 # The range of r = eig(M(q)⁻¹M̄) over each arm's reference and hold pose with its file's M̄
-# (docs/hold.md §6), for the bound on terminal_gain_limit with a delay.
-ARM_RANGES = {'anat3': (0.216, 1.265), 'ur5e': (0.150, 1.006), 'panda': (0.120, 1.065)}
+# (docs/hold.md §6), for the bound on terminal_gain_limit with a delay; 'exact' is M̄ = M.
+ARM_RANGES = {'anat3': (0.216, 1.265), 'ur5e': (0.150, 1.006), 'panda': (0.120, 1.065),
+              'exact': (1.0, 1.0)}
 # The arm checks: (rate, d) at c = λ1.
 ARM_CASES = ((100.0, 1), (100.0, 2), (1000.0, 1))
 
