@@ -242,7 +242,7 @@ class TdeLaw:
             if h > 0:
                 accel = (np.asarray(dq, dtype=float) - self._state[tde.STATE.dq1]) / h
                 supervisor.delay = self._delay
-                supervisor.observe(float(t), self._acted(), accel,
+                supervisor.observe(float(t), h, self._acted(), accel,
                                    self._state[tde.STATE.sent1])
         if self._from_model:
             m_bar = self._model_scale * np.diagonal(self.inertia_model(q))

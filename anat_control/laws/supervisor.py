@@ -60,7 +60,7 @@ PARAMETERS = (
     Param('supervisor_gain_high', 'float', 1.5,
           'measured TDE gain r = M̄ Δ²a/Δ²τ above which M̄ is lowered', low=0.0,
           low_inclusive=False, high=4.0, read_only=False),
-    Param('supervisor_gain_target', 'float', 0.4,
+    Param('supervisor_gain_target', 'float', 1.0,
           'the TDE gain r a lowered M̄ is set to give', low=0.0, low_inclusive=False,
           high=2.0, read_only=False),
     Param('supervisor_min_scale', 'float', 0.001,
@@ -85,6 +85,8 @@ PARAMETERS = (
 #: A joint whose share in a mode is below this (relative to the leading joint's) is not
 #: lowered with it.
 MIN_SHARE = 0.25
+#: The period (s) from which on the soft start starts with the whole M̄ (see _ramp).
+SLOW_PERIOD_S = 0.01
 
 
 @dataclass(frozen=True)
@@ -152,12 +154,18 @@ class Supervisor:
         self._recent = collections.deque(maxlen=MAX_DELAY_SAMPLES + 2)
         self.delay = 0  # the actuation delay in samples, set by the law (TdeLaw)
 
-    def _ramp(self, t: float) -> None:
-        """M̄ of the soft start at time t: start_scale · M̄ rising to M̄, under the caps."""
+    def _ramp(self, t: float, period: float) -> None:
+        """M̄ of the soft start at time t: start_scale · M̄ rising to M̄, under the caps.
+
+        The start never goes below (period / 10 ms)³ of M̄: the low end of the band rises
+        with the period (about h λ1, docs/hold.md), so at 100 Hz the whole M̄ is needed from
+        the start, at 1 kHz 0.1 % would do.
+        """
         if self._ramp_from is None:
             self._ramp_from = t
+            self._start = min(1.0, max(self.start_scale, (period / SLOW_PERIOD_S) ** 3))
         share = min((t - self._ramp_from) / self.ramp_s, 1.0)
-        self.m_bar = np.minimum(self.configured * self.start_scale ** (1.0 - share)
+        self.m_bar = np.minimum(self.configured * self._start ** (1.0 - share)
                                 * self._lowered, self.cap)
 
     @property
@@ -225,13 +233,15 @@ class Supervisor:
                                  f'(share {share[lead]:.2f})', float(lowered[lead])))
         return True
 
-    def observe(self, t: float, acted, accel, tau_sent) -> bool:
+    def observe(self, t: float, period: float, acted, accel, tau_sent) -> bool:
         """Take one sample; return whether M̄ changed (then :attr:`m_bar` is the new one).
 
         Parameters
         ----------
         t : float
             The law's time (s).
+        period : float
+            The step to this sample (s).
         acted : (n,) array
             T_k, the torque taken to have acted over the last period (eq. (15)'s τ).
         accel : (n,) array
@@ -244,7 +254,7 @@ class Supervisor:
         changed = False
         if self.start_scale < 1.0:
             before = self.m_bar
-            self._ramp(t)
+            self._ramp(t, period)
             changed = not np.array_equal(before, self.m_bar)
         d2_torque = acted - 2.0 * self._torque[0] + self._torque[1]
         d2_accel = accel - 2.0 * self._accel[0] + self._accel[1]

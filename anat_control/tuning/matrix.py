@@ -50,7 +50,7 @@ MODES = ('hold_a', 'hold_b', 'sinusoid', 'trajectory')
 #: ``default`` is what the shipped files now use; SMC-TDE and TDC run with the same TDE part.
 DEFAULT_OPTIONS = {'tde_torque': 'measured', 'delay_compensation': 'predict',
                    'command_delay_samples': 1, 'estimate_delay': True, 'supervisor': 'adapt',
-                   'supervisor_start_scale': 0.005, 'supervisor_ramp_s': 0.25}
+                   'supervisor_start_scale': 0.01, 'supervisor_ramp_s': 1.0}
 OPTIONS = {
     'paper': {'tde_torque': 'commanded', 'delay_compensation': 'none', 'supervisor': 'off',
               'command_delay_samples': 0, 'estimate_delay': False},

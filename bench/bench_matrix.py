@@ -1,0 +1,151 @@
+"""The robustness matrix of issue 12 through the lab's engine, and the law update's cost.
+
+Run by hand: ``python bench/bench_matrix.py [--quick] [--workers N] [--scheduler ADDR]
+[--out bench/results/matrix.json]``.
+
+* ``matrix.<option>.pass_share``: the share of cells (:mod:`anat_control.tuning.matrix`:
+  arms × perturbed models × actuation delay 0/1/2 × 100/500/1000 Hz × hold at two poses,
+  the sinusoid and a three-point trajectory) that hold still, track and keep the torque off
+  its limits, per law option; also by rate, by delay, by perturbation and by arm.
+* ``matrix.wall_s``: the matrix's wall time on the engine (a local Dask cluster by default).
+* ``update_us.<option>``: one law update for 7 joints (the Panda's file), median of many, in
+  this process, per option (M̄ from MuJoCo's M(q) included).
+
+Writes the JSON and ``docs/figures/robustness_matrix.png`` (the pass/fail grid per option).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+import sys
+import time
+
+from common import machine_info, percentiles, run_result, write_json
+import numpy as np
+
+from anat_control.arms import load_arm
+from anat_control.configuration import arm_file, offline_run
+from anat_control.laws import make_law
+from anat_control.tuning import matrix
+from anat_control.tuning.engine import Engine, chunks
+
+HERE = Path(__file__).resolve().parent
+TARGET_SHARE = 0.95
+UPDATE_TARGET_US = 5.0
+
+
+def update_costs(repeats: int) -> dict:
+    """Median µs of one law update for the Panda's 7 joints, per option."""
+    scenario, settings = offline_run(arm_file('panda'))
+    arm = load_arm('panda')
+    q0 = np.asarray(scenario.q0, dtype=float)
+    zeros = np.zeros(q0.size)
+    options = {
+        'paper': {},
+        'measured': {'tde_torque': 'measured'},
+        'delayed_predict': {'tde_torque': 'delayed', 'command_delay_samples': 1,
+                            'delay_compensation': 'predict'},
+        'default': matrix.DEFAULT_OPTIONS,
+        'm_bar_from_model': {'m_bar_source': 'model', 'm_bar_model_scale': 0.3},
+    }
+    costs = {}
+    for name, option in options.items():
+        law = make_law(settings.replace(**option), n_joints=q0.size,
+                       inertia_model=arm.mass_matrix)
+        effort = zeros + 1.0
+        times = np.empty(repeats)
+        for k in range(repeats + 50):  # 50 warm-up samples
+            q = q0 + 1e-4 * np.sin(0.01 * k)
+            started = time.perf_counter_ns()
+            law.update(k * 1e-3, q, zeros, q0, zeros, zeros, effort=effort)
+            if k >= 50:
+                times[k - 50] = (time.perf_counter_ns() - started) * 1e-3
+        p10, median, p90 = percentiles(times, 10, 50, 90)
+        costs[name] = {'median_us': median, 'p10_us': p10, 'p90_us': p90}
+    return costs
+
+
+def shares(results: list[dict], by) -> dict:
+    return {key: round(value['share'], 4) for key, value in matrix.summary(results, by).items()}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog='bench_matrix', description=__doc__.split('\n')[0])
+    parser.add_argument('--quick', action='store_true',
+                        help='a small matrix (UR5e, four perturbations, 1 kHz) as a smoke run')
+    parser.add_argument('--workers', type=int, default=2,
+                        help='local Dask workers (default 2)')
+    parser.add_argument('--scheduler', default=None,
+                        help='a Dask scheduler address instead of a local cluster')
+    parser.add_argument('--out', type=Path, default=HERE / 'results' / 'matrix.json',
+                        help='JSON written (default bench/results/matrix.json)')
+    parser.add_argument('--figure', type=Path,
+                        default=HERE.parent / 'docs' / 'figures' / 'robustness_matrix.png',
+                        help='the pass/fail grid (default docs/figures/robustness_matrix.png)')
+    args = parser.parse_args(argv)
+    started = time.perf_counter()
+    load_before = os.getloadavg()
+    if args.quick:
+        cells = matrix.cells(arms=('ur5e',), perturbations=('model', 'armature_0', 'masses_x2',
+                                                            'ur5_like'),
+                             rates_hz=(1000.0,), options=('paper', 'default'))
+    else:
+        cells = matrix.cells(options=('paper', 'default', 'smc', 'tdc'))
+    costs = update_costs(2000 if args.quick else 20000)
+    with Engine(scheduler=args.scheduler, workers=args.workers) as engine:
+        engine.map(matrix.run_cells, [[cells[0]]])  # start and warm the workers
+        begun = time.perf_counter()
+        # the slow cells first (MuJoCo arms at 1 kHz), so no worker waits at the end
+        order = sorted(range(len(cells)), key=lambda i: (-cells[i].rate_hz, cells[i].arm))
+        parts = engine.map(matrix.run_cells, chunks([cells[i] for i in order], 8))
+        matrix_wall = time.perf_counter() - begun
+        workers = engine.workers
+    results = [None] * len(cells)
+    for i, result in zip(order, (r for part in parts for r in part), strict=True):
+        results[i] = result
+    figures = {}
+    for option, value in matrix.summary(results, ('option',)).items():
+        figures[f'matrix.{option}.pass_share'] = {
+            'value': value['share'], 'unit': 'share',
+            'target': TARGET_SHARE if option == 'default' else None, 'better': 'higher',
+            'pass': value['share'] >= TARGET_SHARE if option == 'default' else None}
+    figures['matrix.wall_s'] = {'value': matrix_wall, 'unit': 's', 'target': None,
+                                'workers': workers, 'cells': len(cells)}
+    for name, cost in costs.items():
+        target = UPDATE_TARGET_US if name == 'm_bar_from_model' else None
+        figures[f'update_us.{name}'] = {'value': cost['median_us'], 'unit': 'µs',
+                                        'target': target, 'better': 'lower',
+                                        'pass': None if target is None else
+                                        cost['median_us'] <= target, **cost}
+    checks = {'by_rate': shares(results, ('option', 'rate_hz')),
+              'by_delay': shares(results, ('option', 'delay')),
+              'by_rate_and_delay': shares(results, ('option', 'rate_hz', 'delay')),
+              'by_perturbation': shares(results, ('option', 'perturbation')),
+              'by_arm': shares(results, ('option', 'arm')),
+              'by_mode': shares(results, ('option', 'mode'))}
+    result = run_result('matrix', quick=args.quick,
+                        config={'cells': len(cells), 'criteria': {
+                            'hold_limit_rad': matrix.HOLD_LIMIT,
+                            'track_limit_rad': matrix.TRACK_LIMIT,
+                            'pinned_s': matrix.PINNED_S, 'settle_s': matrix.SETTLE_S},
+                            'default_options': matrix.DEFAULT_OPTIONS},
+                        machine=machine_info(), load_before=load_before, started=started,
+                        checks=checks, figures=figures)
+    result['cells'] = results
+    write_json(args.out, result)
+    matrix.figure(results, args.figure)
+    for name, figure in figures.items():
+        print(f'{name:38s} {figure["value"]:.4g} {figure["unit"]}'
+              + ('' if figure.get('pass') is None else
+                 f'  (target {figure["target"]}: {"met" if figure["pass"] else "missed"})'))
+    for name, table in checks.items():
+        print(name)
+        for key, value in table.items():
+            print(f'  {key:40s} {value:.0%}')
+    print(f'wrote {args.out} and {args.figure}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
