@@ -33,7 +33,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from anat_control.arms import load_arm  # noqa: E402
-from anat_control.laws import LawSettings, make_law  # noqa: E402
+from anat_control.laws import LawSettings  # noqa: E402
+from anat_control.sim.plant import Plant, SampleClock  # noqa: E402
+from anat_control.sim.scenario import Scenario  # noqa: E402
+from anat_control.sim.simulate import reference_of, scenario_law  # noqa: E402
 from anat_control.tuning.delay_band import (  # noqa: E402
     VARIANTS,
     pure_tde_limit,
@@ -86,54 +89,94 @@ def gain_bound_table() -> list[dict]:
 
 # --- the arm ----------------------------------------------------------------------------
 
+# The law's options for each variant (anat_control.laws.tde): C has none, the run emulates it.
+LAW_OPTIONS = {'commanded': {'tde_torque': 'commanded'},
+               'delayed': {'tde_torque': 'delayed'},
+               'predicted': {'tde_torque': 'measured'},
+               'held_acceleration': {'tde_torque': 'delayed', 'delay_compensation': 'predict'}}
+
+
+def hold_scenario(rate: float, delay: int, run_s: float = RUN_S) -> Scenario:
+    """ANAT-3 held at :data:`Q0` from :data:`START_ERROR` off it, each command applied
+    ``delay`` samples late (the gravity torque at q0 before the first), no disturbance."""
+    q0 = np.array(Q0)
+    return Scenario(name='delay_band', duration=run_s, control_period=1.0 / rate,
+                    arm='anat3', disturbance_scale=0.0, q0=tuple(q0 + START_ERROR),
+                    reference={'kind': 'quintic', 'start': Q0, 'goal': Q0, 'duration': 1.0,
+                               't_start': 0.0},
+                    delay_samples=delay,
+                    initial_effort=tuple(load_arm('anat3').gravity(q0).tolist()))
+
+
+def hold_settings(scale: float, delay: int, variant: str, c: float = LAMBDA1) -> LawSettings:
+    """TDC with the loop's PD gains at c, M̄ = s · diag M(q0), and the variant's options."""
+    mass = load_arm('anat3').mass_matrix(np.array(Q0))
+    return LawSettings(law='tdc', tdc_kd=c + LAMBDA3, tdc_kp=c * LAMBDA3,
+                       m_bar=(scale * np.diag(mass)).tolist(), command_delay_samples=delay,
+                       **LAW_OPTIONS[variant])
+
+
+def hold_deviation(scale: float, rate: float, delay: int, variant: str, c: float = LAMBDA1,
+                   run_s: float = RUN_S, stop_at: float = GROWN * START_ERROR) -> np.ndarray:
+    """max_j |q_j − q0_j| after each sample of the hold, until it reaches ``stop_at``.
+
+    The loop of :func:`anat_control.sim.simulate.simulate` (its Plant, clock, law and
+    reference, the effort the plant applied reported to the law), stopped once the deviation
+    has left the linear range. A, B and C′ are the law's own options; C (``predicted``), which
+    the law does not implement, takes B's T_k from the reported effort (``tde_torque
+    measured``) and adds to TDC's torque the PD law's change for the state predicted at
+    t_{k+d} with the law's own Ĥ_k and M̄ over the commands in flight (TDC is linear in the
+    state).
+    """
+    scenario = hold_scenario(rate, delay, run_s)
+    settings = hold_settings(scale, delay, variant, c)
+    plant, clock = Plant(scenario), SampleClock(scenario)
+    law = scenario_law(scenario, settings, plant.n_joints)
+    reference = reference_of(scenario)
+    q0 = np.array(Q0)
+    m_bar = np.asarray(settings.m_bar)
+    kd, kp = settings.tdc_kd, settings.tdc_kp
+    in_flight = collections.deque(np.array(scenario.initial_effort) for _ in range(delay))
+    h = scenario.control_period
+    deviation = np.empty(scenario.steps)
+    for k in range(scenario.steps):
+        t = plant.time
+        q, dq = plant.measure()
+        q_d, dq_d, ddq_d, _ = reference.evaluate(t)
+        tau = law.update(t, q, dq, q_d, dq_d, ddq_d, effort=plant.applied)
+        if variant == 'predicted' and k > 0 and delay > 0:
+            h_hat = law.signals['h_hat']
+            q_pred, dq_pred = q.copy(), dq.copy()
+            for sent in in_flight:                     # τ_{k−d}, …, τ_{k−1}, oldest first
+                accel = (sent - h_hat) / m_bar
+                q_pred += dq_pred * h + 0.5 * accel * h * h
+                dq_pred += accel * h
+            tau = tau + m_bar * (-kd * (dq_pred - dq) - kp * (q_pred - q))
+        if delay:
+            in_flight.append(tau)
+            in_flight.popleft()
+        plant.advance(tau, clock.next_period_ns())
+        deviation[k] = np.max(np.abs(plant.q - q0))
+        if not deviation[k] < stop_at:                 # grown out of the linear range
+            return deviation[:k + 1]
+    return deviation
+
+
 def hold_growth(scale: float, rate: float, delay: int, variant: str, c: float = LAMBDA1,
                 run_s: float = RUN_S) -> float:
-    """Growth rate (1/sample) of max_j |q_j − q0_j| of ANAT-3 held at :data:`Q0`.
-
-    ``commanded`` is the law as it is (τ_{k−1} fed back); ``delayed`` reports the torque
-    that acted with ``TdeLaw.applied``; ``predicted`` adds to that the PD law's change for
-    the state predicted at t_{k+d} with the law's own Ĥ_k and M̄ (the law is TDC, linear in
-    the state).
+    """Growth rate (1/sample) of max_j |q_j − q0_j| of ANAT-3 held at :data:`Q0`
+    (:func:`hold_deviation`).
 
     The rate compares the largest deviation over the last tenth of the run with that over
     the sixth tenth: > 0 when the hold is unstable. A run stops once the deviation reaches
     ``GROWN × START_ERROR`` (the rate is then that of the growth so far); one that decays
     below ``START_ERROR / GROWN`` takes the rate of its whole decay (roundoff is flat).
     """
-    arm = load_arm('anat3')
-    q0 = np.array(Q0)
-    mass = arm.mass_matrix(q0)
-    m_bar = scale * np.diag(mass)
-    hold_torque = arm.gravity(q0)
-    kd, kp = c + LAMBDA3, c * LAMBDA3
-    law = make_law(LawSettings(law='tdc', tdc_kd=kd, tdc_kp=kp, m_bar=m_bar.tolist(),
-                               tau_init=hold_torque.tolist()), n_joints=3)
-    h = 1.0 / rate
+    deviation = hold_deviation(scale, rate, delay, variant, c, run_s)
     samples = round(run_s * rate)
-    arm.reset(q0 + START_ERROR, np.zeros(3))
-    pending = collections.deque([hold_torque.copy() for _ in range(delay)])  # sent, not acted
-    zero = np.zeros(3)
-    deviation = np.empty(samples)
-    for k in range(samples):
-        q, dq = arm.q, arm.dq
-        tau = law.update(k * h, q, dq, q0, zero, zero)
-        if variant == 'predicted' and k > 0 and delay > 0:
-            h_hat = law.signals['h_hat']
-            q_pred, dq_pred = q.copy(), dq.copy()
-            for sent in pending:                       # τ_{k−d}, …, τ_{k−1}, oldest first
-                accel = (sent - h_hat) / m_bar
-                q_pred += dq_pred * h + 0.5 * accel * h * h
-                dq_pred += accel * h
-            tau = tau + m_bar * (-kd * (dq_pred - dq) - kp * (q_pred - q))
-        pending.append(tau)
-        acting = pending.popleft()
-        if variant != 'commanded':
-            law.applied(acting)                        # fed back as τ_{k−1} at k + 1
-        arm.advance(acting, k * h, h)
-        deviation[k] = np.max(np.abs(arm.q - q0))
-        if not deviation[k] < GROWN * START_ERROR:    # grown out of the linear range
-            return math.log(deviation[k] / START_ERROR) / (k + 1) if deviation[k] < math.inf \
-                else math.inf
+    if len(deviation) < samples:                       # stopped: grown
+        last = deviation[-1]
+        return math.log(last / START_ERROR) / len(deviation) if last < math.inf else math.inf
     tenth = samples // 10
     late = deviation[-tenth:].max()
     if late < START_ERROR / GROWN:                    # decayed towards roundoff

@@ -4,7 +4,9 @@ direct simulation.
 Closed forms: docs/hold.md's band at d = 0 (``stable_tde_gains``), the pure TDE loop's
 ``2 sin(π / (2 (2d + 1)))`` and the polynomials of docs/delay.md §2. The simulation steps the
 scalar plant ``m q̈ = τ − H`` with its own FIFO of torques and the TDE written out in torque
-units as docs/delay.md §1 states it, independently of the module's matrix.
+units as docs/delay.md §1 states it (C′'s acceleration from the last two velocities, as the
+law takes it), independently of the module's matrix. The ANAT-3 checks run the package's
+simulator with the law's own options for A, B and C′.
 """
 import itertools
 import math
@@ -15,8 +17,10 @@ import pytest
 
 from anat_control.laws.ntsosm import terminal_gain_bound as undelayed_terminal_gain_bound
 from anat_control.tuning.delay_band import (
+    LAW_VARIANTS,
     VARIANTS,
     characteristic_polynomial,
+    law_variant,
     loop_matrix,
     loop_radius,
     pure_tde_limit,
@@ -57,6 +61,9 @@ def simulate(r, period, kd, kp, delay, variant, samples=2000, mass=2.0, load=3.0
                 a = (torque(j) - h_hat) / m_bar
                 q_pred, dq_pred = (q_pred + dq_pred * period + 0.5 * a * period ** 2,
                                    dq_pred + a * period)
+        elif variant == 'held_acceleration':       # the measured motion carried over d h
+            lead = delay * period
+            q_pred, dq_pred = q + dq * lead + 0.5 * accel * lead ** 2, dq + accel * lead
         sent[k] = h_hat + m_bar * (-kd * dq_pred - kp * q_pred)   # eq. (18)
         acting = (torque(k - delay) - load) / mass
         dq_before = dq
@@ -80,7 +87,7 @@ def test_no_delay_is_the_loop_and_band_of_hold_md(variant):
         stable_band(0.01, LAMBDA1, LAMBDA3, c=LAMBDA1, variant=variant)
 
 
-@pytest.mark.parametrize('variant', ['commanded', 'delayed'])
+@pytest.mark.parametrize('variant', ['commanded', 'delayed', 'held_acceleration'])
 @pytest.mark.parametrize('delay', [0, 1, 2, 3])
 def test_the_closed_form_polynomials_are_the_matrix_polynomials(variant, delay):
     for r, h, c in ((0.4, 0.01, 5.0), (1.1, 0.001, 45.0), (0.08, 0.01, 20.0)):
@@ -104,7 +111,8 @@ def test_exact_prediction_leaves_the_loop_of_no_delay_and_d_poles_at_zero():
 def test_the_pure_tde_loop_with_the_commanded_torque_is_stable_below_2_sin(delay):
     limit = 2.0 * math.sin(math.pi / (2.0 * (2 * delay + 1)))
     assert pure_tde_limit(delay, 'commanded') == pytest.approx(limit, rel=1e-15)
-    assert pure_tde_limit(delay, 'delayed') == pure_tde_limit(delay, 'predicted') == 2.0
+    assert pure_tde_limit(delay, 'delayed') == pure_tde_limit(delay, 'predicted') == \
+        pure_tde_limit(delay, 'held_acceleration') == 2.0
     # the TDE alone, u_k = u_{k−1} − r u_{k−1−d}: the roots of z^{d+1} − z^d + r
     for r, inside in ((0.99 * limit, True), (1.01 * limit, False)):
         roots = np.roots(np.r_[1.0, -1.0, np.zeros(delay - 1), r] if delay else [1.0, r - 1.0])
@@ -136,7 +144,8 @@ def test_the_band_is_an_interval_and_shrinks_with_the_delay():
 
 CASES = [(0.01, 5.0, d, v) for d in (1, 2) for v in VARIANTS if (d, v) != (2, 'commanded')]
 CASES += [(0.01, 45.0, 1, 'delayed'), (0.001, 5.0, 1, 'commanded'),
-          (0.001, 5.0, 2, 'predicted')]
+          (0.001, 5.0, 2, 'predicted'), (0.01, 45.0, 2, 'held_acceleration'),
+          (0.001, 45.0, 2, 'held_acceleration')]
 
 
 @pytest.mark.parametrize('period, c, delay, variant', CASES)
@@ -166,10 +175,10 @@ def test_a_direct_simulation_decays_inside_the_band_and_grows_outside(period, c,
 @pytest.mark.parametrize('variant', VARIANTS)
 def test_anat3_held_with_a_one_sample_delay_is_stable_where_the_band_says(variant,
                                                                          monkeypatch):
-    # The package's arm and law (ANAT-3, TDC with the loop's PD gains at c = λ1, 100 Hz,
-    # M̄ = s · diag M(q0)) with the torque applied one sample late (bench/bench_delay_band.py
-    # runs the same check with a bisection on s): the hold decays for s 5 % inside either end
-    # of the scales the band predicts and grows 5 % outside.
+    # The package's simulator (ANAT-3 one sample late, TDC with the loop's PD gains at
+    # c = λ1, 100 Hz, M̄ = s · diag M(q0)) with the law's options for A, B and C′ (C
+    # emulated; bench/bench_delay_band.py runs the same check with a bisection on s): the hold
+    # decays for s 5 % inside either end of the scales the band predicts and grows 5 % outside.
     monkeypatch.syspath_prepend(str(BENCH))
     from bench_delay_band import hold_growth, mode_gains
 
@@ -181,6 +190,45 @@ def test_anat3_held_with_a_one_sample_delay_is_stable_where_the_band_says(varian
                           (s_high / 1.05, True), (s_high * 1.05, False)):
         growth = hold_growth(scale, 100.0, 1, variant)
         assert (growth < 0) == inside, (scale, growth)
+
+
+def test_the_held_acceleration_prediction_widens_the_low_end_on_anat3_two_samples_late(
+        monkeypatch):
+    # 100 Hz, d = 2: at a scale below B's low end and above C′'s, the law's predict option
+    # holds ANAT-3 where delayed alone lets it grow, as the bands say.
+    monkeypatch.syspath_prepend(str(BENCH))
+    from bench_delay_band import hold_growth, mode_gains
+
+    gains = mode_gains()
+    delayed = stable_band(0.01, LAMBDA1, LAMBDA3, delay_samples=2, variant='delayed')
+    held = stable_band(0.01, LAMBDA1, LAMBDA3, delay_samples=2, variant='held_acceleration')
+    scale = math.sqrt(held.low * delayed.low) / gains[0]
+    assert held.low < scale * gains[0] < delayed.low
+    assert scale * gains[-1] < held.high
+    assert hold_growth(scale, 100.0, 2, 'delayed') > 0
+    assert hold_growth(scale, 100.0, 2, 'held_acceleration') < 0
+
+
+@pytest.mark.parametrize('tde_torque, compensation', sorted(LAW_VARIANTS))
+def test_the_bench_hold_is_the_simulator_run_and_the_law_options_are_their_variants(
+        tde_torque, compensation, monkeypatch):
+    # The bench's hold loop is simulate()'s to the bit, and with the plant reporting the torque
+    # it applied, tde_torque measured is delayed (LAW_VARIANTS): the same trace.
+    monkeypatch.syspath_prepend(str(BENCH))
+    from bench_delay_band import hold_deviation, hold_scenario, hold_settings
+
+    from anat_control.sim.simulate import simulate
+
+    scenario = hold_scenario(100.0, 1, run_s=2.0)
+    variant = law_variant(tde_torque, compensation)
+    settings = hold_settings(0.5, 1, variant).replace(tde_torque=tde_torque,
+                                                      delay_compensation=compensation)
+    trace = simulate(scenario, settings)
+    deviation = np.max(np.abs(trace.q - np.array(scenario.reference['start'])), axis=1)
+    assert np.array_equal(deviation[1:], hold_deviation(0.5, 100.0, 1, variant, run_s=2.0,
+                                                        stop_at=math.inf))
+    same = simulate(scenario, hold_settings(0.5, 1, variant))
+    assert np.array_equal(trace.q, same.q) and np.array_equal(trace.tau, same.tau)
 
 
 def test_the_terminal_gain_bound_is_hold_md_s_at_no_delay_and_keeps_the_range_stable():
@@ -212,3 +260,5 @@ def test_bad_arguments_are_refused():
         loop_radius(0.0, 0.01, kd, kp)
     with pytest.raises(ValueError, match='lambda3'):
         stable_band(0.01, LAMBDA1, 0.0)
+    with pytest.raises(ValueError, match='no variant'):
+        law_variant('commanded', 'predict')

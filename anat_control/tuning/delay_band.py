@@ -5,22 +5,34 @@ held over a period h, the time delay estimate of eq. (15) ``Ĥ_k = T_k − m̄ a
 ``a_k = (q̇_k − q̇_{k−1}) / h``, the torque of eq. (18) ``τ_k = Ĥ_k + m̄ v_k``, and near ε = 0
 the PD law ``v_k = −k_d ε̇ − k_p ε`` (``k_d = c + λ3``, ``k_p = c λ3``). r = m̄/m is the TDE
 gain (an eigenvalue of M⁻¹M̄). Here the torque computed at sample k acts over
-``[t_{k+d}, t_{k+d+1}]``, so ``a_k = τ_{k−1−d} / m``, and the three choices of T_k and of
+``[t_{k+d}, t_{k+d+1}]``, so ``a_k = τ_{k−1−d} / m``, and the four choices of T_k and of
 the state v is computed from are:
 
-* ``commanded`` (A, the paper's eq. (15) today): ``T_k = τ_{k−1}``;
-* ``delayed`` (B): ``T_k = τ_{k−1−d}``, the torque that acted over the last period;
-* ``predicted`` (C): as B, and v_k from the state predicted at ``t_{k+d}`` by running the
-  model ``m̄ q̈ = τ_j − Ĥ_k`` over the d commands still to act, from the measured state.
+* ``commanded`` (A, the paper's eq. (15), the law's ``tde_torque: commanded``):
+  ``T_k = τ_{k−1}``;
+* ``delayed`` (B, ``tde_torque: delayed``, or ``measured`` with a driver that reports the
+  applied torque): ``T_k = τ_{k−1−d}``, the torque that acted over the last period;
+* ``predicted`` (C, analysed, not implemented): as B, and v_k from the state predicted at
+  ``t_{k+d}`` by running the model ``m̄ q̈ = τ_j − Ĥ_k`` over the d commands still to act,
+  from the measured state;
+* ``held_acceleration`` (C′, B with the law's ``delay_compensation: predict``): as B, and v_k
+  from the measured state carried forward over ``L = d h`` with the TDE's own acceleration
+  estimate a_k held: ``ε̂ = ε_k + ε̇_k L + a_k L²/2``, ``ε̂̇ = ε̇_k + a_k L`` (the reference is
+  carried forward by its own derivatives, so at a hold it stays).
 
-With u = τ/m (an acceleration), A and B have the characteristic polynomials
+With u = τ/m (an acceleration) and κ = k_d L + k_p L²/2, A, B and C′ have the
+characteristic polynomials
 
-    A:  (z^{d+1} − z^d + r)(z − 1)² + r z [k_d h (z − 1) + k_p h² (z + 1)/2]
-    B:  (z^{d+1} − 1 + r)(z − 1)²   + r z [k_d h (z − 1) + k_p h² (z + 1)/2]
+    A:  (z^{d+1} − z^d + r)(z − 1)²   + r z [k_d h (z − 1) + k_p h² (z + 1)/2]
+    B:  (z^{d+1} − 1 + r)(z − 1)²     + r z [k_d h (z − 1) + k_p h² (z + 1)/2]
+    C′: (z^{d+1} − 1 + r + r κ)(z − 1)² + r z [(k_d + k_p L) h (z − 1) + k_p h² (z + 1)/2]
 
 which are docs/hold.md's for d = 0. C has no short polynomial; :func:`loop_matrix` builds
-the transition matrix of all three from the recursion itself, in the state
-``(ε_k, ε̇_k, u_{k−1}, …, u_{k−1−d})``.
+the transition matrix of all four from the recursion itself, in the state
+``(ε_k, ε̇_k, u_{k−1}, …, u_{k−1−d})``. C′'s a_k, the difference of the last two measured
+velocities over h, needs no state of its own: with the torque held over each period and the
+velocities measured at the samples, ``ε̇_k − ε̇_{k−1} = h u_{k−1−d}`` exactly, which the state
+holds (the tests simulate C′ from the velocities and find the matrix's rates).
 
 Pure numpy; no ROS.
 """
@@ -31,7 +43,13 @@ from typing import NamedTuple
 
 import numpy as np
 
-VARIANTS = ('commanded', 'delayed', 'predicted')
+VARIANTS = ('commanded', 'delayed', 'predicted', 'held_acceleration')
+#: The variant each of the law's option pairs (tde_torque, delay_compensation) realises
+#: (anat_control.laws.tde); ``measured`` is ``delayed`` when the driver reports the torque
+#: that acted, as the package's plant does.
+LAW_VARIANTS = {('commanded', 'none'): 'commanded', ('delayed', 'none'): 'delayed',
+                ('measured', 'none'): 'delayed', ('delayed', 'predict'): 'held_acceleration',
+                ('measured', 'predict'): 'held_acceleration'}
 
 # The grid stable_band scans: r from R_MIN to R_MAX, log-spaced (the low end can be 1e-3 at
 # 1 kHz; no variant is stable beyond 2 with the PD law of docs/hold.md, the grid goes past it
@@ -52,6 +70,22 @@ def _check(r: float, period: float, kd: float, kp: float, delay_samples: int,
         raise ValueError(f'variant must be one of {list(VARIANTS)}, got {variant!r}')
 
 
+def law_variant(tde_torque: str, delay_compensation: str = 'none') -> str:
+    """The variant of :data:`VARIANTS` the law's options realise (:data:`LAW_VARIANTS`).
+
+    Raises
+    ------
+    ValueError
+        For ``commanded`` with ``predict`` (not analysed here: the prediction is meant to go
+        with the torque that acted) or an unknown option.
+    """
+    try:
+        return LAW_VARIANTS[(tde_torque, delay_compensation)]
+    except KeyError:
+        raise ValueError(f'no variant for tde_torque={tde_torque!r} with delay_compensation='
+                         f'{delay_compensation!r}; analysed: {sorted(LAW_VARIANTS)}') from None
+
+
 def loop_matrix(r: float, period: float, kd: float, kp: float, delay_samples: int = 0,
                 variant: str = 'commanded') -> np.ndarray:
     """The transition matrix of one TDE mode with an actuation delay of d samples.
@@ -67,7 +101,7 @@ def loop_matrix(r: float, period: float, kd: float, kp: float, delay_samples: in
     delay_samples : int
         d: the torque computed at sample k acts over ``[t_{k+d}, t_{k+d+1}]``.
     variant : str
-        ``commanded``, ``delayed`` or ``predicted`` (module docstring).
+        One of :data:`VARIANTS` (module docstring).
 
     Returns
     -------
@@ -84,7 +118,11 @@ def loop_matrix(r: float, period: float, kd: float, kp: float, delay_samples: in
     accel = past[d]                       # a_k: what acted over the last period, τ_{k−1−d}/m
     fed_back = past[0] if variant == 'commanded' else past[d]   # T_k / m
     h_hat = fed_back - r * accel          # Ĥ_k / m, eq. (15)
-    if variant == 'predicted':
+    if variant == 'held_acceleration' and d > 0:
+        lead = d * h                      # L: the state at t_{k+d}, a_k held over it
+        position = eps + lead * deps + 0.5 * lead * lead * accel
+        velocity = deps + lead * accel
+    elif variant == 'predicted':
         position, velocity = eps.copy(), deps.copy()
         for i in range(d - 1, -1, -1):    # u_{k−d}, …, u_{k−1}: the commands still to act
             predicted = (past[i] - h_hat) / r          # (τ_j − Ĥ_k) / m̄, in units of 1/m
@@ -110,20 +148,26 @@ def characteristic_polynomial(r: float, period: float, kd: float, kp: float,
                               delay_samples: int = 0, variant: str = 'commanded') -> np.ndarray:
     """Coefficients (highest power first) of the closed loop's polynomial in z.
 
-    ``commanded`` and ``delayed`` in closed form (module docstring; docs/delay.md §2);
-    ``predicted`` as the characteristic polynomial of :func:`loop_matrix`.
+    ``commanded``, ``delayed`` and ``held_acceleration`` in closed form (module docstring;
+    docs/delay.md §2); ``predicted`` as the characteristic polynomial of :func:`loop_matrix`.
     """
     _check(r, period, kd, kp, delay_samples, variant)
     d, h = int(delay_samples), float(period)
     if variant == 'predicted':
         return np.real(np.poly(loop_matrix(r, period, kd, kp, d, variant)))
-    tde = np.zeros(d + 2)                 # z^{d+1} − z^d + r   or   z^{d+1} − 1 + r
+    tde = np.zeros(d + 2)                 # z^{d+1} − z^d + r,  z^{d+1} − 1 + r (+ r κ)
     tde[0] = 1.0
     if variant == 'commanded':
         tde[1] -= 1.0
         tde[-1] += r
     else:
         tde[-1] += r - 1.0
+    if variant == 'held_acceleration':
+        # v_k = −k_d ε̂̇ − k_p ε̂ with ε̂, ε̂̇ carried over L by a_k = u_{k−1−d}: its a_k part
+        # joins the TDE factor (r κ), its ε̇_k L part adds k_p L to k_d
+        lead = d * h
+        tde[-1] += r * (kd * lead + 0.5 * kp * lead * lead)
+        kd = kd + kp * lead
     outer = r * np.polymul([1.0, 0.0], np.polyadd(kd * h * np.array([1.0, -1.0]),
                                                   0.5 * kp * h * h * np.array([1.0, 1.0])))
     return np.polyadd(np.polymul(tde, [1.0, -2.0, 1.0]), outer)
@@ -134,8 +178,9 @@ def pure_tde_limit(delay_samples: int, variant: str = 'commanded') -> float:
 
     ``commanded``: the roots of ``z^{d+1} − z^d + r`` stay inside the unit circle for
     ``0 < r < 2 sin(π / (2 (2d + 1)))`` (a root crosses it at ``z = e^{iπ/(2d+1)}``): 2 at
-    d = 0, 1 at d = 1, 0.618 at d = 2. ``delayed`` and ``predicted``: ``z^{d+1} = 1 − r``,
-    stable for ``0 < r < 2`` whatever d.
+    d = 0, 1 at d = 1, 0.618 at d = 2. ``delayed``, ``predicted`` and ``held_acceleration``
+    (whose prediction acts only through v): ``z^{d+1} = 1 − r``, stable for ``0 < r < 2``
+    whatever d.
     """
     _check(1.0, 1.0, 0.0, 0.0, delay_samples, variant)
     if variant == 'commanded':
@@ -202,7 +247,7 @@ def stable_band(period: float, lambda1: float, lambda3: float, c: float | None =
     delay_samples : int
         d, the actuation delay in whole samples.
     variant : str
-        ``commanded``, ``delayed`` or ``predicted``.
+        One of :data:`VARIANTS`.
     grid : int
         Points of the log grid of r in ``(1e-4, 4)`` scanned before the bisection.
 
