@@ -8,12 +8,19 @@ Run by hand::
 
 Bands: :func:`anat_control.tuning.delay_band.stable_band` at 100 Hz and 1 kHz, d = 0, 1, 2,
 λ1 = 5, λ3 = 30, for c = λ1 (the terminal term faded or bounded away), c = 20 and c = 45
-(λ1 + ANAT-3's ``terminal_gain_limit`` of 40/s), for the three TDE torques.
+(λ1 + ANAT-3's ``terminal_gain_limit`` of 40/s), for the four variants (A ``commanded``,
+B ``delayed``, C ``predicted``, C′ ``held_acceleration``, the law's ``predict``).
+
+Bounds on ``terminal_gain_limit`` for the arm files' ranges of r: with M̄ as the file has
+it (:func:`~anat_control.tuning.delay_band.terminal_gain_bound`) and with a common factor
+on M̄ left free (:func:`~anat_control.tuning.delay_band.scaled_gain_bound`).
 
 Arm check: ANAT-3 held at q0 = (0.6, −0.4, 0.5) by TDC with the gains of the loop at c = λ1
 (``K_d = c + λ3``, ``K_p = c λ3``: exactly the PD law of docs/hold.md §2.1), M̄ = s ·
-diag(M(q0)), the torque sent at sample k applied by the arm over [t_{k+d}, t_{k+d+1}] (a
-FIFO of d commands, the arm holding τ_init before the start). The band predicts the scales s
+diag(M(q0)), in the package's simulator with ``Scenario(delay_samples=d)`` (the torque sent
+at sample k applied over [t_{k+d}, t_{k+d+1}], the gravity torque at q0 before the first) and
+the law's options for A, B and C′ (C, which the law does not implement, emulated on top of
+``tde_torque: measured``). The band predicts the scales s
 whose every mode r = s · e (e the eigenvalues of M(q0)⁻¹ diag M(q0)) is stable; the run finds
 the edges of s by bisection on the sign of the measured growth rate of |q − q0|.
 """
@@ -40,6 +47,7 @@ from anat_control.sim.simulate import reference_of, scenario_law  # noqa: E402
 from anat_control.tuning.delay_band import (  # noqa: E402
     VARIANTS,
     pure_tde_limit,
+    scaled_gain_bound,
     stable_band,
     terminal_gain_bound,
 )
@@ -85,6 +93,24 @@ def gain_bound_table() -> list[dict]:
                                             variant)}
             for arm, gains in ARM_RANGES.items() for rate in RATES for delay in DELAYS
             for variant in VARIANTS]
+
+
+def scaled_bound_table() -> list[dict]:
+    """The largest G when a common factor f on each arm file's M̄ is free, and that f
+    (d = 1, 2; G capped at 1/h)."""
+    rows = []
+    for arm, gains in ARM_RANGES.items():
+        if arm == 'exact':      # M̄ = M has no spread: f = 1 is the best, terminal_gain_bound
+            continue
+        for rate in RATES:
+            for delay in DELAYS[1:]:
+                for variant in VARIANTS:
+                    bound, scale = scaled_gain_bound(LAMBDA1, LAMBDA3, 1.0 / rate, gains,
+                                                     delay, variant)
+                    rows.append({'arm': arm, 'rate_hz': rate, 'delay_samples': delay,
+                                 'variant': variant, 'G_bound': bound, 'm_bar_factor': scale,
+                                 'G_cap': rate})
+    return rows
 
 
 # --- the arm ----------------------------------------------------------------------------
@@ -230,7 +256,7 @@ def arm_check() -> list[dict]:
 
 
 def _arm_line(row: dict) -> str:
-    head = f'{row["rate_hz"]:6.0f} Hz  d={row["delay_samples"]}  {row["variant"]:<10}'
+    head = f'{row["rate_hz"]:6.0f} Hz  d={row["delay_samples"]}  {row["variant"]:<17}'
     if row['predicted_s'] is None:
         growth = ', '.join(f's={s:g}: {g:+.2e}' for s, g in row['growth_at_s'].items())
         return f'{head} no s predicted; growth/sample {growth}'
@@ -243,8 +269,11 @@ def _arm_line(row: dict) -> str:
 
 def figure(path: Path) -> None:
     cs = np.geomspace(2.0, 300.0, 28)
-    colours = {'commanded': 'tab:red', 'delayed': 'tab:blue', 'predicted': 'tab:green'}
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
+    colours = {'commanded': 'tab:red', 'delayed': 'tab:blue', 'predicted': 'tab:green',
+               'held_acceleration': 'tab:purple'}
+    names = {'commanded': 'A commanded', 'delayed': 'B delayed', 'predicted': 'C predicted',
+             'held_acceleration': "C′ held accel. (predict)"}
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.8), sharey=True)
     for ax, rate in zip(axes, RATES, strict=True):
         h = 1.0 / rate
         for delay, style in ((0, '-'), (1, '-'), (2, '--')):
@@ -252,7 +281,7 @@ def figure(path: Path) -> None:
                 edges = np.array([stable_band(h, LAMBDA1, LAMBDA3, c=c, delay_samples=delay,
                                               variant=variant, grid=600) for c in cs])
                 colour = 'black' if delay == 0 else colours[variant]
-                label = 'd = 0 (hold.md)' if delay == 0 else f'd = {delay}, {variant}'
+                label = 'd = 0 (hold.md)' if delay == 0 else f'd = {delay}, {names[variant]}'
                 ax.plot(cs, edges[:, 0], style, color=colour, label=label, lw=1.3)
                 ax.plot(cs, edges[:, 1], style, color=colour, lw=1.3)
         ax.axvline(LAMBDA1, color='grey', lw=0.8, ls=':')
@@ -263,7 +292,7 @@ def figure(path: Path) -> None:
         ax.grid(True, which='both', alpha=0.3)
     axes[0].set_ylabel('r = eigenvalue of M⁻¹M̄')
     axes[0].set_ylim(1e-3, 2.5)
-    axes[1].legend(fontsize=8, loc='lower right')
+    axes[1].legend(fontsize=7, loc='lower right', ncol=2)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
@@ -279,7 +308,7 @@ def main(argv=None) -> None:
     started = time.perf_counter()
 
     rows = band_table()
-    print(f'{"rate":>6} {"d":>2} {"c":>5}  ' + '  '.join(f'{v:>17}' for v in VARIANTS))
+    print(f'{"rate":>6} {"d":>2} {"c":>5}  ' + '  '.join(f'{v[:17]:>17}' for v in VARIANTS))
     for i in range(0, len(rows), len(VARIANTS)):
         group = rows[i:i + len(VARIANTS)]
         first = group[0]
@@ -288,17 +317,26 @@ def main(argv=None) -> None:
         print(f'{first["rate_hz"]:6.0f} {first["delay_samples"]:2d} {first["c"]:5.0f}  {cells}')
     pure = {d: {v: pure_tde_limit(d, v) for v in VARIANTS} for d in DELAYS}
     print('TDE alone (v = 0), largest stable r: ' +
-          ', '.join(f'd={d}: {pure[d]["commanded"]:.4f} (commanded), 2 (others)'
+          ', '.join(f'd={d}: {pure[d]["commanded"]:.4f} (commanded), 2 (the others)'
                     for d in DELAYS))
 
     bounds = gain_bound_table()
     print('largest terminal_gain_limit G (1/s) for the arm files\' range of r '
-          '(commanded / delayed / predicted):')
+          '(' + ' / '.join(VARIANTS) + '):')
     for i in range(0, len(bounds), len(VARIANTS)):
         group = bounds[i:i + len(VARIANTS)]
         print(f'  {group[0]["arm"]:<6} {group[0]["rate_hz"]:6.0f} Hz  '
               f'd={group[0]["delay_samples"]}  '
               + ' / '.join(f'{g["G_bound"]:7.1f}' for g in group))
+
+    scaled = scaled_bound_table()
+    print('the same with a free factor f on M̄: G (1/s) at f (capped at 1/h), '
+          + ' / '.join(VARIANTS))
+    for i in range(0, len(scaled), len(VARIANTS)):
+        group = scaled[i:i + len(VARIANTS)]
+        print(f'  {group[0]["arm"]:<6} {group[0]["rate_hz"]:6.0f} Hz  '
+              f'd={group[0]["delay_samples"]}  '
+              + ' / '.join(f'{g["G_bound"]:7.1f} at {g["m_bar_factor"]:5.2f}' for g in group))
 
     arm = [] if args.no_arm else arm_check()
     figure(args.figure)
@@ -309,7 +347,7 @@ def main(argv=None) -> None:
                    'delays': DELAYS, 'c': C_VALUES, 'arm': 'anat3', 'q0': Q0,
                    'start_error_rad': START_ERROR, 'run_s': RUN_S},
         'bands': rows, 'pure_tde_limit': pure, 'arm_ranges': ARM_RANGES,
-        'terminal_gain_bounds': bounds, 'arm_check': arm,
+        'terminal_gain_bounds': bounds, 'scaled_gain_bounds': scaled, 'arm_check': arm,
         'wall_s': time.perf_counter() - started})
     print(f'wrote {args.out} and {args.figure}')
 

@@ -24,6 +24,7 @@ from anat_control.tuning.delay_band import (
     loop_matrix,
     loop_radius,
     pure_tde_limit,
+    scaled_gain_bound,
     stable_band,
     stable_intervals,
     terminal_gain_bound,
@@ -248,6 +249,22 @@ def test_the_terminal_gain_bound_is_hold_md_s_at_no_delay_and_keeps_the_range_st
                     low, high = stable_band(h, LAMBDA1, LAMBDA3, c=c, delay_samples=1,
                                             variant=variant)
                     assert (low < gains[0] and gains[1] < high) == inside, (variant, c)
+
+
+@pytest.mark.parametrize('variant', ['delayed', 'held_acceleration'])
+def test_the_scaled_gain_bound_is_where_no_factor_on_m_bar_fits_any_more(variant):
+    # The UR5e file's range of r (docs/hold.md §6), 100 Hz, one sample late.
+    gains = (0.150, 1.006)
+    bound, scale = scaled_gain_bound(LAMBDA1, LAMBDA3, 0.01, gains, 1, variant)
+    assert 0 < bound < 100
+    for c in (LAMBDA1, LAMBDA1 + 0.5 * bound, LAMBDA1 + 0.98 * bound):   # the factor fits
+        low, high = stable_band(0.01, LAMBDA1, LAMBDA3, c=c, delay_samples=1, variant=variant)
+        assert low < scale * gains[0] * 1.001 and scale * gains[1] < high
+    low, high = stable_band(0.01, LAMBDA1, LAMBDA3, c=LAMBDA1 + 1.02 * bound, delay_samples=1,
+                            variant=variant)
+    assert high / low < gains[1] / gains[0]                             # no factor fits
+    # with the factor free the bound is at least terminal_gain_bound's (factor 1)
+    assert bound >= terminal_gain_bound(LAMBDA1, LAMBDA3, 0.01, gains, 1, variant)
 
 
 def test_bad_arguments_are_refused():

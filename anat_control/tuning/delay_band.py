@@ -319,3 +319,80 @@ def terminal_gain_bound(lambda1: float, lambda3: float, period: float,
         else:
             outside = mid
     return inside - lambda1
+
+
+class ScaledBound(NamedTuple):
+    """:func:`scaled_gain_bound`: the largest G, and the M̄ factor that fits the band there."""
+
+    gain_bound: float
+    scale: float
+
+
+def scaled_gain_bound(lambda1: float, lambda3: float, period: float,
+                      tde_gain_range: tuple[float, float], delay_samples: int = 0,
+                      variant: str = 'commanded', gain_cap: float | None = None,
+                      points: int = 48, refine_steps: int = 12) -> ScaledBound:
+    """The largest ``terminal_gain_limit`` G for which *some* common factor on M̄ keeps a
+    range of TDE gains stable for every c from λ1 to λ1 + G.
+
+    A constant M̄ fixes the spread ``r_hi / r_lo`` of its TDE gains over the workspace; a
+    factor f on M̄ moves the range to ``(f r_lo, f r_hi)``. :func:`terminal_gain_bound` keeps
+    f = 1; here f is free. While the terminal term fades, c goes from λ1 + G down to λ1, so
+    the range must fit the intersection of the bands over ``[λ1, λ1 + G]``, which is scanned
+    on ``points`` values of G log-spaced up to ``gain_cap``, the first one too narrow refined
+    by ``refine_steps`` bisections (a band computed on a 600-point grid of r).
+
+    Parameters
+    ----------
+    gain_cap : float, optional
+        The largest G looked at (1/s); default 1/h, where c h ≈ 1 and the sampled loop is no
+        longer a discretisation of the surface.
+
+    Returns
+    -------
+    ScaledBound
+        ``(gain_bound, scale)``: G (1/s; 0 if even c = λ1 is too narrow; ``gain_cap`` if the
+        range fits up to it) and the factor f that puts ``r_lo`` on the intersection's low
+        end at that G (NaN when G = 0 and no factor fits).
+    """
+    for name, value in (('lambda1', lambda1), ('lambda3', lambda3)):
+        if not (math.isfinite(value) and value > 0):
+            raise ValueError(f'{name} must be a finite number > 0, got {value!r}')
+    low, high = (float(r) for r in tde_gain_range)
+    if not (0.0 < low <= high):
+        raise ValueError(f'tde_gain_range must be (low, high) with 0 < low <= high, got '
+                         f'{tuple(tde_gain_range)!r}')
+    cap = 1.0 / period if gain_cap is None else float(gain_cap)
+    spread = high / low
+
+    def band(gain: float) -> tuple[float, float]:
+        edges = stable_band(period, lambda1, lambda3, c=lambda1 + gain,
+                            delay_samples=delay_samples, variant=variant, grid=600)
+        return (math.inf, 0.0) if math.isnan(edges.low) else edges
+
+    def wide(edges: tuple[float, float]) -> bool:
+        return edges[1] > spread * edges[0]
+
+    def meet(a, b):
+        return max(a[0], b[0]), min(a[1], b[1])
+
+    common = band(0.0)
+    if not wide(common):
+        return ScaledBound(0.0, math.nan)
+    inside = 0.0
+    for gain in np.geomspace(1e-3 * cap, cap, int(points)):
+        narrower = meet(common, band(float(gain)))
+        if not wide(narrower):
+            outside = float(gain)
+            break
+        common, inside = narrower, float(gain)
+    else:
+        return ScaledBound(cap, common[0] / low)
+    for _ in range(int(refine_steps)):
+        mid = 0.5 * (inside + outside)
+        narrower = meet(common, band(mid))
+        if wide(narrower):
+            common, inside = narrower, mid
+        else:
+            outside = mid
+    return ScaledBound(inside, common[0] / low)
