@@ -8,12 +8,19 @@ Run by hand::
 
 Bands: :func:`anat_control.tuning.delay_band.stable_band` at 100 Hz and 1 kHz, d = 0, 1, 2,
 λ1 = 5, λ3 = 30, for c = λ1 (the terminal term faded or bounded away), c = 20 and c = 45
-(λ1 + ANAT-3's ``terminal_gain_limit`` of 40/s), for the three TDE torques.
+(λ1 + ANAT-3's ``terminal_gain_limit`` of 40/s), for the four variants (A ``commanded``,
+B ``delayed``, C ``predicted``, C′ ``held_acceleration``, the law's ``predict``).
+
+Bounds on ``terminal_gain_limit`` for the arm files' ranges of r: with M̄ as the file has
+it (:func:`~anat_control.tuning.delay_band.terminal_gain_bound`) and with a common factor
+on M̄ left free (:func:`~anat_control.tuning.delay_band.scaled_gain_bound`).
 
 Arm check: ANAT-3 held at q0 = (0.6, −0.4, 0.5) by TDC with the gains of the loop at c = λ1
 (``K_d = c + λ3``, ``K_p = c λ3``: exactly the PD law of docs/hold.md §2.1), M̄ = s ·
-diag(M(q0)), the torque sent at sample k applied by the arm over [t_{k+d}, t_{k+d+1}] (a
-FIFO of d commands, the arm holding τ_init before the start). The band predicts the scales s
+diag(M(q0)), in the package's simulator with ``Scenario(delay_samples=d)`` (the torque sent
+at sample k applied over [t_{k+d}, t_{k+d+1}], the gravity torque at q0 before the first) and
+the law's options for A, B and C′ (C, which the law does not implement, emulated on top of
+``tde_torque: measured``). The band predicts the scales s
 whose every mode r = s · e (e the eigenvalues of M(q0)⁻¹ diag M(q0)) is stable; the run finds
 the edges of s by bisection on the sign of the measured growth rate of |q − q0|.
 """
@@ -33,10 +40,14 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from anat_control.arms import load_arm  # noqa: E402
-from anat_control.laws import LawSettings, make_law  # noqa: E402
+from anat_control.laws import LawSettings  # noqa: E402
+from anat_control.sim.plant import Plant, SampleClock  # noqa: E402
+from anat_control.sim.scenario import Scenario  # noqa: E402
+from anat_control.sim.simulate import reference_of, scenario_law  # noqa: E402
 from anat_control.tuning.delay_band import (  # noqa: E402
     VARIANTS,
     pure_tde_limit,
+    scaled_gain_bound,
     stable_band,
     terminal_gain_bound,
 )
@@ -84,56 +95,114 @@ def gain_bound_table() -> list[dict]:
             for variant in VARIANTS]
 
 
+def scaled_bound_table() -> list[dict]:
+    """The largest G when a common factor f on each arm file's M̄ is free, and that f
+    (d = 1, 2; G capped at 1/h)."""
+    rows = []
+    for arm, gains in ARM_RANGES.items():
+        if arm == 'exact':      # M̄ = M has no spread: f = 1 is the best, terminal_gain_bound
+            continue
+        for rate in RATES:
+            for delay in DELAYS[1:]:
+                for variant in VARIANTS:
+                    bound, scale = scaled_gain_bound(LAMBDA1, LAMBDA3, 1.0 / rate, gains,
+                                                     delay, variant)
+                    rows.append({'arm': arm, 'rate_hz': rate, 'delay_samples': delay,
+                                 'variant': variant, 'G_bound': bound, 'm_bar_factor': scale,
+                                 'G_cap': rate})
+    return rows
+
+
 # --- the arm ----------------------------------------------------------------------------
+
+# The law's options for each variant (anat_control.laws.tde): C has none, the run emulates it.
+LAW_OPTIONS = {'commanded': {'tde_torque': 'commanded'},
+               'delayed': {'tde_torque': 'delayed'},
+               'predicted': {'tde_torque': 'measured'},
+               'held_acceleration': {'tde_torque': 'delayed', 'delay_compensation': 'predict'}}
+
+
+def hold_scenario(rate: float, delay: int, run_s: float = RUN_S) -> Scenario:
+    """ANAT-3 held at :data:`Q0` from :data:`START_ERROR` off it, each command applied
+    ``delay`` samples late (the gravity torque at q0 before the first), no disturbance."""
+    q0 = np.array(Q0)
+    return Scenario(name='delay_band', duration=run_s, control_period=1.0 / rate,
+                    arm='anat3', disturbance_scale=0.0, q0=tuple(q0 + START_ERROR),
+                    reference={'kind': 'quintic', 'start': Q0, 'goal': Q0, 'duration': 1.0,
+                               't_start': 0.0},
+                    delay_samples=delay,
+                    initial_effort=tuple(load_arm('anat3').gravity(q0).tolist()))
+
+
+def hold_settings(scale: float, delay: int, variant: str, c: float = LAMBDA1) -> LawSettings:
+    """TDC with the loop's PD gains at c, M̄ = s · diag M(q0), and the variant's options."""
+    mass = load_arm('anat3').mass_matrix(np.array(Q0))
+    return LawSettings(law='tdc', tdc_kd=c + LAMBDA3, tdc_kp=c * LAMBDA3,
+                       m_bar=(scale * np.diag(mass)).tolist(), command_delay_samples=delay,
+                       **LAW_OPTIONS[variant])
+
+
+def hold_deviation(scale: float, rate: float, delay: int, variant: str, c: float = LAMBDA1,
+                   run_s: float = RUN_S, stop_at: float = GROWN * START_ERROR) -> np.ndarray:
+    """max_j |q_j − q0_j| after each sample of the hold, until it reaches ``stop_at``.
+
+    The loop of :func:`anat_control.sim.simulate.simulate` (its Plant, clock, law and
+    reference, the effort the plant applied reported to the law), stopped once the deviation
+    has left the linear range. A, B and C′ are the law's own options; C (``predicted``), which
+    the law does not implement, takes B's T_k from the reported effort (``tde_torque
+    measured``) and adds to TDC's torque the PD law's change for the state predicted at
+    t_{k+d} with the law's own Ĥ_k and M̄ over the commands in flight (TDC is linear in the
+    state).
+    """
+    scenario = hold_scenario(rate, delay, run_s)
+    settings = hold_settings(scale, delay, variant, c)
+    plant, clock = Plant(scenario), SampleClock(scenario)
+    law = scenario_law(scenario, settings, plant.n_joints)
+    reference = reference_of(scenario)
+    q0 = np.array(Q0)
+    m_bar = np.asarray(settings.m_bar)
+    kd, kp = settings.tdc_kd, settings.tdc_kp
+    in_flight = collections.deque(np.array(scenario.initial_effort) for _ in range(delay))
+    h = scenario.control_period
+    deviation = np.empty(scenario.steps)
+    for k in range(scenario.steps):
+        t = plant.time
+        q, dq = plant.measure()
+        q_d, dq_d, ddq_d, _ = reference.evaluate(t)
+        tau = law.update(t, q, dq, q_d, dq_d, ddq_d, effort=plant.applied)
+        if variant == 'predicted' and k > 0 and delay > 0:
+            h_hat = law.signals['h_hat']
+            q_pred, dq_pred = q.copy(), dq.copy()
+            for sent in in_flight:                     # τ_{k−d}, …, τ_{k−1}, oldest first
+                accel = (sent - h_hat) / m_bar
+                q_pred += dq_pred * h + 0.5 * accel * h * h
+                dq_pred += accel * h
+            tau = tau + m_bar * (-kd * (dq_pred - dq) - kp * (q_pred - q))
+        if delay:
+            in_flight.append(tau)
+            in_flight.popleft()
+        plant.advance(tau, clock.next_period_ns())
+        deviation[k] = np.max(np.abs(plant.q - q0))
+        if not deviation[k] < stop_at:                 # grown out of the linear range
+            return deviation[:k + 1]
+    return deviation
+
 
 def hold_growth(scale: float, rate: float, delay: int, variant: str, c: float = LAMBDA1,
                 run_s: float = RUN_S) -> float:
-    """Growth rate (1/sample) of max_j |q_j − q0_j| of ANAT-3 held at :data:`Q0`.
-
-    ``commanded`` is the law as it is (τ_{k−1} fed back); ``delayed`` reports the torque
-    that acted with ``TdeLaw.applied``; ``predicted`` adds to that the PD law's change for
-    the state predicted at t_{k+d} with the law's own Ĥ_k and M̄ (the law is TDC, linear in
-    the state).
+    """Growth rate (1/sample) of max_j |q_j − q0_j| of ANAT-3 held at :data:`Q0`
+    (:func:`hold_deviation`).
 
     The rate compares the largest deviation over the last tenth of the run with that over
     the sixth tenth: > 0 when the hold is unstable. A run stops once the deviation reaches
     ``GROWN × START_ERROR`` (the rate is then that of the growth so far); one that decays
     below ``START_ERROR / GROWN`` takes the rate of its whole decay (roundoff is flat).
     """
-    arm = load_arm('anat3')
-    q0 = np.array(Q0)
-    mass = arm.mass_matrix(q0)
-    m_bar = scale * np.diag(mass)
-    hold_torque = arm.gravity(q0)
-    kd, kp = c + LAMBDA3, c * LAMBDA3
-    law = make_law(LawSettings(law='tdc', tdc_kd=kd, tdc_kp=kp, m_bar=m_bar.tolist(),
-                               tau_init=hold_torque.tolist()), n_joints=3)
-    h = 1.0 / rate
+    deviation = hold_deviation(scale, rate, delay, variant, c, run_s)
     samples = round(run_s * rate)
-    arm.reset(q0 + START_ERROR, np.zeros(3))
-    pending = collections.deque([hold_torque.copy() for _ in range(delay)])  # sent, not acted
-    zero = np.zeros(3)
-    deviation = np.empty(samples)
-    for k in range(samples):
-        q, dq = arm.q, arm.dq
-        tau = law.update(k * h, q, dq, q0, zero, zero)
-        if variant == 'predicted' and k > 0 and delay > 0:
-            h_hat = law.signals['h_hat']
-            q_pred, dq_pred = q.copy(), dq.copy()
-            for sent in pending:                       # τ_{k−d}, …, τ_{k−1}, oldest first
-                accel = (sent - h_hat) / m_bar
-                q_pred += dq_pred * h + 0.5 * accel * h * h
-                dq_pred += accel * h
-            tau = tau + m_bar * (-kd * (dq_pred - dq) - kp * (q_pred - q))
-        pending.append(tau)
-        acting = pending.popleft()
-        if variant != 'commanded':
-            law.applied(acting)                        # fed back as τ_{k−1} at k + 1
-        arm.advance(acting, k * h, h)
-        deviation[k] = np.max(np.abs(arm.q - q0))
-        if not deviation[k] < GROWN * START_ERROR:    # grown out of the linear range
-            return math.log(deviation[k] / START_ERROR) / (k + 1) if deviation[k] < math.inf \
-                else math.inf
+    if len(deviation) < samples:                       # stopped: grown
+        last = deviation[-1]
+        return math.log(last / START_ERROR) / len(deviation) if last < math.inf else math.inf
     tenth = samples // 10
     late = deviation[-tenth:].max()
     if late < START_ERROR / GROWN:                    # decayed towards roundoff
@@ -187,7 +256,7 @@ def arm_check() -> list[dict]:
 
 
 def _arm_line(row: dict) -> str:
-    head = f'{row["rate_hz"]:6.0f} Hz  d={row["delay_samples"]}  {row["variant"]:<10}'
+    head = f'{row["rate_hz"]:6.0f} Hz  d={row["delay_samples"]}  {row["variant"]:<17}'
     if row['predicted_s'] is None:
         growth = ', '.join(f's={s:g}: {g:+.2e}' for s, g in row['growth_at_s'].items())
         return f'{head} no s predicted; growth/sample {growth}'
@@ -200,8 +269,11 @@ def _arm_line(row: dict) -> str:
 
 def figure(path: Path) -> None:
     cs = np.geomspace(2.0, 300.0, 28)
-    colours = {'commanded': 'tab:red', 'delayed': 'tab:blue', 'predicted': 'tab:green'}
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
+    colours = {'commanded': 'tab:red', 'delayed': 'tab:blue', 'predicted': 'tab:green',
+               'held_acceleration': 'tab:purple'}
+    names = {'commanded': 'A commanded', 'delayed': 'B delayed', 'predicted': 'C predicted',
+             'held_acceleration': "C′ held accel. (predict)"}
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.8), sharey=True)
     for ax, rate in zip(axes, RATES, strict=True):
         h = 1.0 / rate
         for delay, style in ((0, '-'), (1, '-'), (2, '--')):
@@ -209,7 +281,7 @@ def figure(path: Path) -> None:
                 edges = np.array([stable_band(h, LAMBDA1, LAMBDA3, c=c, delay_samples=delay,
                                               variant=variant, grid=600) for c in cs])
                 colour = 'black' if delay == 0 else colours[variant]
-                label = 'd = 0 (hold.md)' if delay == 0 else f'd = {delay}, {variant}'
+                label = 'd = 0 (hold.md)' if delay == 0 else f'd = {delay}, {names[variant]}'
                 ax.plot(cs, edges[:, 0], style, color=colour, label=label, lw=1.3)
                 ax.plot(cs, edges[:, 1], style, color=colour, lw=1.3)
         ax.axvline(LAMBDA1, color='grey', lw=0.8, ls=':')
@@ -220,7 +292,7 @@ def figure(path: Path) -> None:
         ax.grid(True, which='both', alpha=0.3)
     axes[0].set_ylabel('r = eigenvalue of M⁻¹M̄')
     axes[0].set_ylim(1e-3, 2.5)
-    axes[1].legend(fontsize=8, loc='lower right')
+    axes[1].legend(fontsize=7, loc='lower right', ncol=2)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
@@ -236,7 +308,7 @@ def main(argv=None) -> None:
     started = time.perf_counter()
 
     rows = band_table()
-    print(f'{"rate":>6} {"d":>2} {"c":>5}  ' + '  '.join(f'{v:>17}' for v in VARIANTS))
+    print(f'{"rate":>6} {"d":>2} {"c":>5}  ' + '  '.join(f'{v[:17]:>17}' for v in VARIANTS))
     for i in range(0, len(rows), len(VARIANTS)):
         group = rows[i:i + len(VARIANTS)]
         first = group[0]
@@ -245,17 +317,26 @@ def main(argv=None) -> None:
         print(f'{first["rate_hz"]:6.0f} {first["delay_samples"]:2d} {first["c"]:5.0f}  {cells}')
     pure = {d: {v: pure_tde_limit(d, v) for v in VARIANTS} for d in DELAYS}
     print('TDE alone (v = 0), largest stable r: ' +
-          ', '.join(f'd={d}: {pure[d]["commanded"]:.4f} (commanded), 2 (others)'
+          ', '.join(f'd={d}: {pure[d]["commanded"]:.4f} (commanded), 2 (the others)'
                     for d in DELAYS))
 
     bounds = gain_bound_table()
     print('largest terminal_gain_limit G (1/s) for the arm files\' range of r '
-          '(commanded / delayed / predicted):')
+          '(' + ' / '.join(VARIANTS) + '):')
     for i in range(0, len(bounds), len(VARIANTS)):
         group = bounds[i:i + len(VARIANTS)]
         print(f'  {group[0]["arm"]:<6} {group[0]["rate_hz"]:6.0f} Hz  '
               f'd={group[0]["delay_samples"]}  '
               + ' / '.join(f'{g["G_bound"]:7.1f}' for g in group))
+
+    scaled = scaled_bound_table()
+    print('the same with a free factor f on M̄: G (1/s) at f (capped at 1/h), '
+          + ' / '.join(VARIANTS))
+    for i in range(0, len(scaled), len(VARIANTS)):
+        group = scaled[i:i + len(VARIANTS)]
+        print(f'  {group[0]["arm"]:<6} {group[0]["rate_hz"]:6.0f} Hz  '
+              f'd={group[0]["delay_samples"]}  '
+              + ' / '.join(f'{g["G_bound"]:7.1f} at {g["m_bar_factor"]:5.2f}' for g in group))
 
     arm = [] if args.no_arm else arm_check()
     figure(args.figure)
@@ -266,7 +347,7 @@ def main(argv=None) -> None:
                    'delays': DELAYS, 'c': C_VALUES, 'arm': 'anat3', 'q0': Q0,
                    'start_error_rad': START_ERROR, 'run_s': RUN_S},
         'bands': rows, 'pure_tde_limit': pure, 'arm_ranges': ARM_RANGES,
-        'terminal_gain_bounds': bounds, 'arm_check': arm,
+        'terminal_gain_bounds': bounds, 'scaled_gain_bounds': scaled, 'arm_check': arm,
         'wall_s': time.perf_counter() - started})
     print(f'wrote {args.out} and {args.figure}')
 
