@@ -20,6 +20,9 @@
   <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
+  <!-- ros-jazzy-control-msgs on a ROS install; the pip venv builds its own copy of the
+       interfaces used (interfaces/control_msgs, scripts/control_msgs.sh) -->
+  <exec_depend>control_msgs</exec_depend>
   <!-- Keys of rosdistro's rosdep/python.yaml, except the *-pip keys python3-mcap-pip,
        python3-mujoco-pip, python3-numba-pip and python3-dask-distributed-pip, which
        rosdep/anat_control.yaml defines

@@ -22,7 +22,8 @@ ROSDEP_YAML = REPO / 'rosdep' / 'anat_control.yaml'
 # ROS 2 packages (rosdep resolves them to ros-jazzy-* packages through the distribution
 # file). Each is also a Python package, checked below to be importable.
 ROS_PACKAGES = {'rclpy', 'rcl_interfaces', 'sensor_msgs', 'std_msgs', 'rosgraph_msgs',
-                'builtin_interfaces', 'trajectory_msgs', 'diagnostic_msgs', 'lifecycle_msgs'}
+                'builtin_interfaces', 'trajectory_msgs', 'diagnostic_msgs', 'lifecycle_msgs',
+                'control_msgs'}
 
 # Keys verified in ros/rosdistro rosdep/python.yaml (read at commit
 # 000730dc5f916eb05b15d3f183bd1c17bf1b4722): each has an Ubuntu entry for every release, so
