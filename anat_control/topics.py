@@ -26,6 +26,10 @@ TRAJECTORY_STATUS = '~/trajectory_status'
 # trajectory_msgs/JointTrajectory, per answered state: points = reference, feedback, error,
 # output (JTC's JointTrajectoryControllerState laid out without control_msgs)
 CONTROLLER_STATE = '~/controller_state'
+# control_msgs/action/FollowJointTrajectory: JTC's action (what MoveIt sends goals to)
+FOLLOW_JOINT_TRAJECTORY = '~/follow_joint_trajectory'
+# control_msgs/srv/QueryTrajectoryState: the desired state of the running trajectory at a time
+QUERY_STATE = '~/query_state'
 # std_msgs/String, reliable transient-local depth 1: JSON of the effective settings (latched)
 SETTINGS = '~/settings'
 # diagnostic_msgs/DiagnosticArray, 1 Hz, from the controller and the plant (ROS's global topic)
@@ -49,6 +53,8 @@ SIGNALS_TOPIC = absolute(SIGNALS)
 JOINT_TRAJECTORY_TOPIC = absolute(JOINT_TRAJECTORY)
 TRAJECTORY_STATUS_TOPIC = absolute(TRAJECTORY_STATUS)
 CONTROLLER_STATE_TOPIC = absolute(CONTROLLER_STATE)
+FOLLOW_JOINT_TRAJECTORY_ACTION = absolute(FOLLOW_JOINT_TRAJECTORY)
+QUERY_STATE_SERVICE = absolute(QUERY_STATE)
 SETTINGS_TOPIC = absolute(SETTINGS)
 DIAGNOSTICS_TOPIC = DIAGNOSTICS
 

@@ -153,8 +153,8 @@ def test_installed_type_descriptions_have_the_jazzy_hashes(jazzy_hashes):
 
 def test_a_publisher_announces_the_jazzy_hash(jazzy_hashes):
     """The hash the built C type support gives DDS (what a ROS install's node compares)."""
-    import rclpy
     from control_msgs.msg import JointTrajectoryControllerState
+    import rclpy
 
     context = rclpy.Context()
     rclpy.init(context=context)

@@ -222,6 +222,9 @@ CONTROLLER_PARAMETERS = (
           'controllers wait for their spawner); bringup activates it'),
     Param('diagnostics_period_s', 'float', 1.0, 'publish a DiagnosticArray on /diagnostics '
           'this often (s); 0 = off', **_NONNEG),
+    Param('action_monitor_rate', 'float', 20.0, 'trajectory: feedback of a running '
+          "FollowJointTrajectory goal this often (Hz); JTC's", low=0.0, low_inclusive=False,
+          high=1000.0),
     Param('state_qos', 'str', 'best_effort', 'joint_states subscription: best_effort '
           '(matches any publisher) or reliable', choices=('best_effort', 'reliable')),
     Param('profile_output', 'str', '', 'write per-state processing times (JSON) to this '

@@ -839,6 +839,16 @@ class ControllerCore:
         self._collect((status,))
         return status
 
+    def cancel_trajectory(self, goal_id: int) -> GoalStatus | None:
+        """Cancel a goal (the FollowJointTrajectory action's cancel): a running one holds the
+        desired position of the last state, a waiting one is dropped. Its ``CANCELED`` status
+        (also collected for :meth:`drain_statuses`), or None when it had already ended."""
+        if self._follower is None:
+            return None
+        statuses = self._follower.cancel(goal_id)
+        self._collect(statuses)
+        return statuses[0] if statuses else None
+
     def drain_statuses(self) -> list[GoalStatus]:
         """The goal statuses decided since the last call, oldest first (for the status topic)."""
         statuses, self._statuses = self._statuses, []

@@ -142,6 +142,7 @@ from .conversions import (
 )
 from .params import ParameterError, declare
 from .runtime import run, take_waiting, wait_for_acks
+from .trajectory_action import TrajectoryAction
 
 CONTROLLER = NODE_PARAMETERS[topics.CONTROLLER_NODE]  # {name: Param}
 # Reliable KEEP_LAST histories: 3 s of answers at 1 kHz, so that a recorder stalled for a
@@ -155,7 +156,7 @@ TRAJECTORY_QUEUE_DEPTH = 10  # JTC's
 NS_PER_S = 1_000_000_000
 STATUS_LEVEL = {Outcome.ACCEPTED: DiagnosticStatus.OK, Outcome.SUCCEEDED: DiagnosticStatus.OK,
                 Outcome.REPLACED: DiagnosticStatus.WARN, Outcome.REFUSED: DiagnosticStatus.ERROR,
-                Outcome.ABORTED: DiagnosticStatus.ERROR}
+                Outcome.ABORTED: DiagnosticStatus.ERROR, Outcome.CANCELED: DiagnosticStatus.WARN}
 
 
 class ProcessingProfile:
@@ -177,6 +178,14 @@ class ProcessingProfile:
         return self._samples[:self.count] / 1e3
 
 
+def points_from_message(msg: JointTrajectory) -> tuple:
+    """The points of a JointTrajectory as the core's TrajectoryPoints (empty = not given)."""
+    return tuple(TrajectoryPoint(stamp_to_ns(p.time_from_start) / NS_PER_S, list(p.positions),
+                                 list(p.velocities) or None, list(p.accelerations) or None,
+                                 list(p.effort) or None)
+                 for p in msg.points)
+
+
 def goal_from_message(msg: JointTrajectory) -> TrajectoryGoal:
     """A JointTrajectory as the core's TrajectoryGoal (empty fields = not given).
 
@@ -185,11 +194,8 @@ def goal_from_message(msg: JointTrajectory) -> TrajectoryGoal:
     TrajectoryRefused
         For what cannot be a goal at all (the core's checks say the rest).
     """
-    points = [TrajectoryPoint(stamp_to_ns(p.time_from_start) / NS_PER_S, list(p.positions),
-                              list(p.velocities) or None, list(p.accelerations) or None,
-                              list(p.effort) or None)
-              for p in msg.points]
-    return TrajectoryGoal(tuple(msg.joint_names), tuple(points), stamp_to_ns(msg.header.stamp))
+    return TrajectoryGoal(tuple(msg.joint_names), points_from_message(msg),
+                          stamp_to_ns(msg.header.stamp))
 
 
 class ControllerNode(LifecycleNode):
@@ -204,6 +210,7 @@ class ControllerNode(LifecycleNode):
         self._commanding = False   # active: states are answered
         self._entities = []        # what configure made and cleanup destroys
         self._goals: dict[int, tuple[str, int]] = {}  # goal id -> (client id, goal stamp ns)
+        self._action: TrajectoryAction | None = None
         self._profile = ProcessingProfile(0)
         self._diagnostics = None
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
@@ -219,6 +226,11 @@ class ControllerNode(LifecycleNode):
             self.get_logger().info(
                 'unconfigured: waiting for the lifecycle services (configure, then activate; '
                 'or start with -p autostart:=true)')
+
+    @property
+    def commanding(self) -> bool:
+        """Active: states are answered and goals taken."""
+        return self._commanding
 
     @property
     def answered(self) -> int:
@@ -290,6 +302,7 @@ class ControllerNode(LifecycleNode):
         self._trajectory_values = {name: checked[name] for name in TRAJECTORY_PARAMETER_NAMES}
         self.state_qos = checked['state_qos']
         self.profile_output = checked['profile_output']
+        self._action_monitor_rate = checked['action_monitor_rate']
         self._profile = ProcessingProfile(PROFILE_SAMPLES if self.profile_output else 0)
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:
@@ -367,7 +380,7 @@ class ControllerNode(LifecycleNode):
         if stop is not None:
             self._command.data = stop.zero_command.tolist()
             self._command_pub.publish(self._command)
-            self._publish_statuses()
+            self.publish_statuses()
         self.get_logger().info('inactive: ' + ('sent one zero command, ' if stop else '')
                                + 'commanding no more')
         return TransitionCallbackReturn.SUCCESS
@@ -415,6 +428,7 @@ class ControllerNode(LifecycleNode):
         timeout = self.core.state_timeout_s
         timer = self.create_timer(min(0.05, timeout / 4) if timeout > 0 else 1.0,
                                   self._on_timer)
+        self._action = TrajectoryAction(self, self._action_monitor_rate)
         self._entities = [('subscription', self._state_sub), ('subscription', trajectory_sub),
                           *(('publisher', pub) for pub in self._publishers_of_answers()),
                           ('publisher', self._status_pub), ('publisher', self._settings_pub),
@@ -433,6 +447,9 @@ class ControllerNode(LifecycleNode):
     def _destroy_entities(self):
         if self._entities:  # let subscribers acknowledge what was sent before it goes
             wait_for_acks([e for kind, e in self._entities if kind == 'publisher'], 1.0)
+        if self._action is not None:
+            self._action.close('the controller was cleaned up')
+            self._action = None
         for kind, entity in self._entities:
             getattr(self, f'destroy_{kind}')(entity)
         self._entities = []
@@ -480,7 +497,7 @@ class ControllerNode(LifecycleNode):
             return
         self._profile.add(time.perf_counter_ns() - started)
         self._publish_answer(msg.header.stamp, answer)
-        self._publish_statuses()
+        self.publish_statuses()
 
     def _publish_answer(self, stamp, answer: Command):
         q_d, dq_d, ddq_d = answer.q_d.tolist(), answer.dq_d.tolist(), answer.ddq_d.tolist()
@@ -517,7 +534,7 @@ class ControllerNode(LifecycleNode):
             + '; the next state restarts the law'
             + (' holding the measured pose' if self.core.mode in ('hold', 'trajectory')
                or self.core.resume_after_stop == 'hold' else ''))
-        self._publish_statuses()
+        self.publish_statuses()
 
     # --- diagnostics --------------------------------------------------------------------
     def _publish_diagnostics(self):
@@ -537,19 +554,33 @@ class ControllerNode(LifecycleNode):
         try:
             goal = goal_from_message(msg)
         except TrajectoryRefused as refusal:  # malformed beyond what the core can look at
-            now_ns = self.core.last_stamp_ns or 0
-            self._publish_status(GoalStatus(NO_GOAL_ID, Outcome.REFUSED, str(refusal), now_ns),
-                                 client_id, goal_stamp_ns)
+            self.publish_refusal(str(refusal), client_id, goal_stamp_ns)
             return
+        self.submit_goal(goal, client_id, goal_stamp_ns)
+
+    points_of = staticmethod(points_from_message)
+
+    def submit_goal(self, goal: TrajectoryGoal, client_id: str, goal_stamp_ns: int) -> GoalStatus:
+        """A goal (of the topic or the action) to the core; its status published."""
         status = self.core.submit_trajectory(goal)
         self._goals[status.goal_id] = (client_id, goal_stamp_ns)
-        self._publish_statuses()
+        self.publish_statuses()
+        return status
 
-    def _publish_statuses(self):
+    def publish_refusal(self, reason: str, client_id: str, goal_stamp_ns: int) -> None:
+        """A goal refused before the core saw it: a REFUSED status and a log line."""
+        now_ns = 0 if self.core is None else self.core.last_stamp_ns or 0
+        self._publish_status(GoalStatus(NO_GOAL_ID, Outcome.REFUSED, reason, now_ns),
+                             client_id, goal_stamp_ns)
+
+    def publish_statuses(self):
+        """The core's new goal statuses on ~/trajectory_status; action goals' endings."""
         for status in self.core.drain_statuses():
             client_id, goal_stamp_ns = self._goals.get(status.goal_id, ('', 0))
             if status.final:
                 self._goals.pop(status.goal_id, None)
+                if self._action is not None:
+                    self._action.finish(status)
             self._publish_status(status, client_id, goal_stamp_ns)
 
     def _publish_status(self, status: GoalStatus, client_id: str, goal_stamp_ns: int):

@@ -104,8 +104,23 @@ ACCELERATION_SUFFIX = '/acceleration'
 TIME_COLUMN = 'time_from_start'
 
 
+#: GoalStatus.cause of a goal refused for its joints (FollowJointTrajectory INVALID_JOINTS)
+CAUSE_JOINTS = 'joints'
+#: ... refused because it ended before it arrived (OLD_HEADER_TIMESTAMP)
+CAUSE_OLD_STAMP = 'old_header_timestamp'
+#: ... aborted on its path tolerance (PATH_TOLERANCE_VIOLATED)
+CAUSE_PATH = 'path_tolerance'
+#: ... aborted on its goal tolerance or goal time (GOAL_TOLERANCE_VIOLATED)
+CAUSE_GOAL = 'goal_tolerance'
+
+
 class TrajectoryRefused(ValueError):  # noqa: N818 - says what happened to the goal
-    """A goal the controller will not follow; the message says why."""
+    """A goal the controller will not follow; the message says why, ``cause`` what kind
+    (``''``, :data:`CAUSE_JOINTS` or :data:`CAUSE_OLD_STAMP`)."""
+
+    def __init__(self, message: str, cause: str = ''):
+        super().__init__(message)
+        self.cause = cause
 
 
 def seconds_to_ns(seconds: float) -> int:
@@ -155,7 +170,7 @@ class TrajectoryPoint:
 
 @dataclass(frozen=True)
 class TrajectoryGoal:
-    """A ``JointTrajectory`` as plain data.
+    """A ``JointTrajectory`` as plain data, with a FollowJointTrajectory goal's tolerances.
 
     Parameters
     ----------
@@ -165,11 +180,21 @@ class TrajectoryGoal:
         ``(time_from_start_s, positions[, velocities[, accelerations]])`` tuples are converted.
     start_time_ns : int
         ``header.stamp`` in ns on the state-stamp clock; 0 = start when it arrives.
+    path_tolerance : sequence of (joint name, position tolerance)
+        Overrides of ``TrajectorySettings.path_tolerance`` for this goal, as control_msgs'
+        JointTolerance means them: 0 keeps the setting, a negative value checks nothing.
+    goal_tolerance : sequence of (joint name, position tolerance, velocity tolerance)
+        The same for ``goal_tolerance`` and (velocity) ``stopped_velocity_tolerance``.
+    goal_time_tolerance : float
+        Override of ``goal_time`` (s): 0 keeps the setting, negative = wait without limit.
     """
 
     joint_names: tuple
     points: tuple
     start_time_ns: int = 0
+    path_tolerance: tuple = ()
+    goal_tolerance: tuple = ()
+    goal_time_tolerance: float = 0.0
 
     def __post_init__(self):
         names = tuple(self.joint_names)
@@ -189,6 +214,28 @@ class TrajectoryGoal:
         object.__setattr__(self, 'joint_names', names)
         object.__setattr__(self, 'points', tuple(points))
         object.__setattr__(self, 'start_time_ns', int(self.start_time_ns))
+        for name, width in (('path_tolerance', 2), ('goal_tolerance', 3)):
+            entries = []
+            for entry in getattr(self, name):
+                entry = tuple(entry)
+                if len(entry) != width or not isinstance(entry[0], str):
+                    raise TrajectoryRefused(f'{name} entries are (joint name, '
+                                            + ('position)' if width == 2 else
+                                               'position, velocity)') + f', got {entry!r}')
+                values = _floats(entry[1:], name)
+                if not all(math.isfinite(v) for v in values):
+                    raise TrajectoryRefused(f'{name} of joint {entry[0]} is not finite: '
+                                            f'{list(values)}')
+                entries.append((entry[0], *values))
+            object.__setattr__(self, name, tuple(entries))
+        try:
+            goal_time = float(self.goal_time_tolerance)
+        except (TypeError, ValueError):
+            goal_time = math.nan
+        if not math.isfinite(goal_time):
+            raise TrajectoryRefused('goal_time_tolerance must be a finite number of seconds, got '
+                                    f'{self.goal_time_tolerance!r}')
+        object.__setattr__(self, 'goal_time_tolerance', goal_time)
 
 
 def check_goal(goal: TrajectoryGoal) -> None:
@@ -473,16 +520,19 @@ class Outcome(enum.Enum):
     SUCCEEDED = 'succeeded'
     ABORTED = 'aborted'
     REPLACED = 'replaced'
+    CANCELED = 'canceled'
 
 
 @dataclass(frozen=True)
 class GoalStatus:
-    """One goal's outcome, decided at ``stamp_ns`` (state-stamp clock); ``reason`` says why."""
+    """One goal's outcome, decided at ``stamp_ns`` (state-stamp clock); ``reason`` says why,
+    ``cause`` what kind of refusal or abort it is (one of the ``CAUSE_*``, or ``''``)."""
 
     goal_id: int
     outcome: Outcome
     reason: str
     stamp_ns: int
+    cause: str = ''
 
     @property
     def final(self) -> bool:
@@ -506,6 +556,17 @@ class FollowerSample:
         return self.q_d, self.dq_d, self.ddq_d, self.dddq_d
 
 
+@dataclass(frozen=True)
+class _GoalLimits:
+    """A goal's own tolerances in controller order: NaN = the setting's, 0 = not checked;
+    ``goal_time`` None = the setting's."""
+
+    path: np.ndarray
+    goal: np.ndarray
+    stopped: np.ndarray
+    goal_time: float | None
+
+
 @dataclass
 class _Prepared:
     """An accepted goal in controller terms, waiting for its start time ``anchor_ns``."""
@@ -513,6 +574,7 @@ class _Prepared:
     goal_id: int
     anchor_ns: int
     end_ns: int
+    limits: _GoalLimits
     index: np.ndarray          # controller index of each of the goal's joints
     offsets_s: np.ndarray      # (k,) knot times after the anchor (s), all > 0
     positions: np.ndarray      # (k, goal joints), the kept points, in the goal's joint order
@@ -526,7 +588,13 @@ class _Prepared:
 class _Running:
     goal_id: int
     end_ns: int
+    limits: _GoalLimits
     first_sample: bool = True
+
+
+def _override(default: np.ndarray, limits: np.ndarray) -> np.ndarray:
+    """A setting with a goal's overrides (NaN = keep) applied."""
+    return np.where(np.isnan(limits), default, limits)
 
 
 def _describe(names, values, limits, what: str, unit: str) -> str:
@@ -661,7 +729,7 @@ class TrajectoryFollower:
         try:
             prepared = self._prepare(goal, now_ns, goal_id)
         except TrajectoryRefused as refusal:
-            return GoalStatus(goal_id, Outcome.REFUSED, str(refusal), now_ns)
+            return GoalStatus(goal_id, Outcome.REFUSED, str(refusal), now_ns, refusal.cause)
         if self._pending is not None:
             self._queued.append(GoalStatus(
                 self._pending.goal_id, Outcome.REPLACED,
@@ -712,6 +780,29 @@ class TrajectoryFollower:
                     desired = self.desired(stamp_ns)
         return FollowerSample(*desired, self.active_goal_id, tuple(statuses))
 
+    def cancel(self, goal_id: int, reason: str = 'canceled') -> tuple:
+        """Cancel a goal: a running one stops where the reference is now (the desired position
+        at the last sample, held at rest), a waiting one is dropped.
+
+        Returns
+        -------
+        tuple of GoalStatus
+            The goal's ``CANCELED`` status, or nothing when it is neither running nor waiting.
+        """
+        stamp_ns = self._last_ns if self._last_ns is not None else 0
+        if self._running is not None and self._running.goal_id == goal_id:
+            q_d = self.desired(stamp_ns)[0]
+            self._running = None
+            self._reference, self._reference_ns = self._make_hold(q_d), stamp_ns
+            return (GoalStatus(goal_id, Outcome.CANCELED,
+                               f'{reason}: holding the desired position of the cancel',
+                               stamp_ns),)
+        if self._pending is not None and self._pending.goal_id == goal_id:
+            self._pending = None
+            return (GoalStatus(goal_id, Outcome.CANCELED, f'{reason} before it started',
+                               stamp_ns),)
+        return ()
+
     # --- inside ----------------------------------------------------------------------------
     def _take_queued(self) -> list:
         queued, self._queued = self._queued, []
@@ -747,11 +838,13 @@ class TrajectoryFollower:
         unknown = [name for name in names if name not in self._index]
         if unknown:
             raise TrajectoryRefused(f'joint(s) {unknown} are not controlled by this controller '
-                                    f'(it controls {list(settings.joints)})')
+                                    f'(it controls {list(settings.joints)})', CAUSE_JOINTS)
         missing = [j for j in settings.joints if j not in names]
         if missing and not settings.allow_partial_joints_goal:
             raise TrajectoryRefused(f'the trajectory leaves out joint(s) {missing}; partial goals '
-                                    'are not allowed (allow_partial_joints_goal is false)')
+                                    'are not allowed (allow_partial_joints_goal is false)',
+                                    CAUSE_JOINTS)
+        limits = self._goal_limits(goal)
         index = np.array([self._index[name] for name in names], dtype=np.intp)
         low, high = self._min[index], self._max[index]
         for k, point in enumerate(goal.points):
@@ -780,7 +873,7 @@ class TrajectoryFollower:
             raise TrajectoryRefused(
                 f'the trajectory has already ended: it starts at {start_ns} ns and ends at '
                 f'{end_ns} ns, {(now_ns - end_ns) / NS_PER_S:.6g} s before it arrived at '
-                f'{now_ns} ns')
+                f'{now_ns} ns', CAUSE_OLD_STAMP)
         anchor_ns = max(start_ns, now_ns)
         kept = [k for k, offset in enumerate(offsets_ns) if start_ns + offset > anchor_ns]
         if start_ns + offsets_ns[0] == anchor_ns:
@@ -798,7 +891,7 @@ class TrajectoryFollower:
         points = [goal.points[k] for k in kept]
         zeros = (0.0,) * len(names)
         return _Prepared(
-            goal_id=goal_id, anchor_ns=anchor_ns, end_ns=end_ns, index=index,
+            goal_id=goal_id, anchor_ns=anchor_ns, end_ns=end_ns, limits=limits, index=index,
             offsets_s=np.array([(start_ns + offsets_ns[k] - anchor_ns) / NS_PER_S
                                 for k in kept]),
             positions=np.array([p.positions for p in points]).reshape(len(kept), len(names)),
@@ -809,6 +902,29 @@ class TrajectoryFollower:
                 len(kept), len(names)),
             has_acceleration=np.array([p.accelerations is not None for p in points],
                                       dtype=bool))
+
+    def _goal_limits(self, goal: TrajectoryGoal) -> _GoalLimits:
+        """A goal's tolerance overrides in controller order (control_msgs' meaning: 0 keeps
+        the setting, negative = no limit, here 0 = not checked)."""
+        arrays = {}
+        for field_name, entries, columns in (('path_tolerance', goal.path_tolerance, (1,)),
+                                             ('goal_tolerance', goal.goal_tolerance, (1, 2))):
+            unknown = sorted({e[0] for e in entries if e[0] not in self._index})
+            if unknown:
+                raise TrajectoryRefused(f'{field_name} names joint(s) {unknown} this controller '
+                                        f'does not control (it controls {list(self.joints)})',
+                                        CAUSE_JOINTS)
+            for column in columns:
+                values = np.full(self.n_joints, np.nan)
+                for entry in entries:
+                    value = entry[column]
+                    if value != 0:
+                        values[self._index[entry[0]]] = max(value, 0.0)
+                arrays[field_name, column] = values
+        goal_time = goal.goal_time_tolerance
+        return _GoalLimits(arrays['path_tolerance', 1], arrays['goal_tolerance', 1],
+                           arrays['goal_tolerance', 2],
+                           None if goal_time == 0 else max(goal_time, 0.0))
 
     def _activate(self, prepared: _Prepared) -> list:
         """Start a goal from the desired state at its start time; the running one is replaced."""
@@ -831,36 +947,40 @@ class TrajectoryFollower:
             velocities, np.concatenate(([True], prepared.has_velocity)),
             accelerations, np.concatenate(([True], prepared.has_acceleration)))
         self._reference_ns = prepared.anchor_ns
-        self._running = _Running(prepared.goal_id, prepared.end_ns)
+        self._running = _Running(prepared.goal_id, prepared.end_ns, prepared.limits)
         self._pending = None
         return statuses
 
     def _check(self, stamp_ns, q, dq, desired) -> GoalStatus | None:
         """JTC's tolerance checks on one sample; a final status, or None to go on."""
-        running = self._running
+        running, limits = self._running, self._running.limits
         q_d, dq_d = desired[0], desired[1]
         error = np.abs(q - q_d)
         names = self.joints
         moving = stamp_ns < running.end_ns
         if moving or running.first_sample:
             running.first_sample = False
-            path = np.where(self._path > 0, self._path, np.inf)
+            path = _override(self._path, limits.path)
+            path = np.where(path > 0, path, np.inf)
             if (error > path).any():
                 self._running = None
                 return GoalStatus(running.goal_id, Outcome.ABORTED, 'path tolerance violated on '
-                                  + _describe(names, error, path, '|ε|', 'rad'), stamp_ns)
+                                  + _describe(names, error, path, '|ε|', 'rad'), stamp_ns,
+                                  CAUSE_PATH)
         if moving:
             return None
-        goal = np.where(self._goal > 0, self._goal, np.inf)
-        stopped = self.settings.stopped_velocity_tolerance
-        speed = np.zeros(self.n_joints) if dq is None or stopped <= 0 else np.abs(dq - dq_d)
-        speed_limit = np.full(self.n_joints, stopped if stopped > 0 else np.inf)
+        goal = _override(self._goal, limits.goal)
+        goal = np.where(goal > 0, goal, np.inf)
+        stopped = _override(np.full(self.n_joints, self.settings.stopped_velocity_tolerance),
+                            limits.stopped)
+        speed_limit = np.where(stopped > 0, stopped, np.inf)
+        speed = np.zeros(self.n_joints) if dq is None else np.abs(dq - dq_d)
         if not (error > goal).any() and not (speed > speed_limit).any():
             self._running = None
             return GoalStatus(running.goal_id, Outcome.SUCCEEDED,
                               f'goal reached: largest |ε| {error.max():.3g} rad', stamp_ns)
         late = (stamp_ns - running.end_ns) / NS_PER_S
-        goal_time = self.settings.goal_time
+        goal_time = self.settings.goal_time if limits.goal_time is None else limits.goal_time
         if goal_time > 0 and late > goal_time:
             self._running = None
             misses = [m for m in (_describe(names, error, goal, '|ε|', 'rad'),
@@ -868,7 +988,7 @@ class TrajectoryFollower:
                       if m]
             return GoalStatus(running.goal_id, Outcome.ABORTED,
                               f'goal not reached within goal_time {goal_time:g} s of the last '
-                              f'point: ' + '; '.join(misses), stamp_ns)
+                              f'point: ' + '; '.join(misses), stamp_ns, CAUSE_GOAL)
         return None
 
 

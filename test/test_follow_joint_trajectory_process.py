@@ -1,0 +1,222 @@
+"""The FollowJointTrajectory action over DDS, as MoveIt's simple controller manager uses it.
+
+Plant and controller are processes of their own (``nodes`` fixture); the test process is the
+client (:class:`ActionClient`: the controller-process test's client with an rclpy action
+client on ``/anat_controller/follow_joint_trajectory``). Like
+``moveit_simple_controller_manager``, it sends goals with no tolerances of their own (the
+controller's apply), starting at the current state, and judges a goal by its action status.
+
+* ANAT-3 in real time and the UR5e in lockstep: a 3-point goal succeeds (RMS |ε| ≤ 2e-3 rad)
+  with feedback; a goal whose own path tolerance is violated aborts with
+  PATH_TOLERANCE_VIOLATED and the arm holds; a cancel holds the desired position; a
+  preempted goal ends with INVALID_GOAL; a rejected goal (unknown joints) changes nothing.
+
+Waits are on conditions (a result, a number of states) with timeouts, never a fixed sleep.
+"""
+from __future__ import annotations
+
+import math
+
+from action_msgs.msg import GoalStatus
+from control_msgs.action import FollowJointTrajectory
+from control_msgs.msg import JointTolerance
+import numpy as np
+import pytest
+from rclpy.action import ActionClient as RclpyActionClient
+from test_controller_process import JOINTS, NS, PLANT, Client, wait_status
+from test_nodes_process import START_TIMEOUT_S, wait_until
+from trajectory_msgs.msg import JointTrajectoryPoint
+
+from anat_control import topics
+from anat_control.paths import config_file
+
+TRACKING_RMS = 2e-3     # rad, the issue's bound on RMS |ε| of a 3-point goal
+HOLD_TOLERANCE = 1e-3   # rad, how far the arm may move once it holds after an abort
+RESULT_TIMEOUT_S = 30.0
+# the 3-point move's length: lockstep runs cost little wall time, and the UR5e's wrist_1
+# (moved by the others) needs a gentler move than ANAT-3 for the same RMS
+MOVE_S = {'anat3': 3.0, 'ur5e': 5.0}
+UR5E = config_file('arms/ur5e.yaml')
+UR5E_JOINTS = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
+               'wrist_2_joint', 'wrist_3_joint')
+
+
+class ActionClient(Client):
+    """The controller-process client with a FollowJointTrajectory action client."""
+
+    def __init__(self, domain_id: int):
+        super().__init__(domain_id)
+        self.action = RclpyActionClient(self.node, FollowJointTrajectory,
+                                        topics.FOLLOW_JOINT_TRAJECTORY_ACTION)
+        self.feedback: list = []
+
+    def goal(self, joint_names, points, *, path_tolerance=(), client_id=''):
+        """A goal as MoveIt sends it: no tolerances (unless given), header stamp 0."""
+        goal = FollowJointTrajectory.Goal()
+        goal.trajectory.header.frame_id = client_id
+        goal.trajectory.joint_names = list(joint_names)
+        for t, positions, velocities in points:
+            point = JointTrajectoryPoint(positions=[float(v) for v in positions],
+                                         velocities=[float(v) for v in velocities])
+            point.time_from_start.sec = int(math.floor(t))
+            point.time_from_start.nanosec = int(round((t - math.floor(t)) * NS))
+            goal.trajectory.points.append(point)
+        goal.path_tolerance = [JointTolerance(name=name, position=value)
+                               for name, value in path_tolerance]
+        return goal
+
+    def send_goal(self, goal, watch):
+        """Send; the goal handle once the server answered (accepted or not)."""
+        wait_until(lambda: self.action.server_is_ready(), START_TIMEOUT_S,
+                   'the action server', watch=watch)
+        future = self.action.send_goal_async(goal, feedback_callback=self.feedback.append)
+        return wait_until(lambda: future.done() and future.result(), 15.0,
+                          'the goal response', watch=watch)
+
+    def result(self, handle, watch):
+        """(action status, error_code, error_string) once the goal has ended."""
+        future = handle.get_result_async()
+        wrapped = wait_until(lambda: future.done() and future.result(), RESULT_TIMEOUT_S,
+                             'the goal result', watch=watch)
+        return wrapped.status, wrapped.result.error_code, wrapped.result.error_string
+
+
+@pytest.fixture
+def client(ros_env):
+    started = ActionClient(int(ros_env['ROS_DOMAIN_ID']))
+    try:
+        yield started
+    finally:
+        started.close()
+
+
+def start(nodes, client, arm: str):
+    """(controller, plant, joints) once the controller answers states."""
+    if arm == 'anat3':
+        controller = nodes.node('controller', 'controller', 'reference:=trajectory',
+                                'goal_time:=2.0')
+        client.wait_subscribed([controller])
+        plant = nodes.node('plant', 'plant', *PLANT)
+        joints = JOINTS
+    else:
+        controller = nodes.node('controller', 'controller', 'reference:=trajectory',
+                                'goal_time:=2.0', 'lockstep:=true', config=UR5E)
+        client.wait_subscribed([controller])
+        plant = nodes.node('plant', 'plant', 'clock:=lockstep', config=UR5E)
+        joints = UR5E_JOINTS
+    wait_until(lambda: len(client.records('state')) >= 10, START_TIMEOUT_S,
+               'the controller answering states', watch=[controller, plant])
+    return controller, plant, joints
+
+
+def current(client) -> np.ndarray:
+    return np.array(client.records('state')[-1]['q_d'])
+
+
+def three_points(q0, offsets, duration_s):
+    """Three points as MoveIt plans them: the current state at time 0, a via point in
+    motion, and the end at rest."""
+    q0, offsets = np.asarray(q0), np.asarray(offsets)
+    return [(0.0, q0, 0.0 * offsets),
+            (duration_s / 2, q0 + offsets, 0.5 * offsets / duration_s),
+            (duration_s, q0 + 0.6 * offsets, 0.0 * offsets)]
+
+
+def after(client, stamp_ns):
+    wait_until(lambda: client.records('state')[-1]['stamp'] >= stamp_ns, 20.0,
+               f'states up to {stamp_ns} ns')
+
+
+@pytest.mark.parametrize('arm', ['anat3', 'ur5e'])
+def test_follow_joint_trajectory_as_moveit_uses_it(nodes, client, arm):
+    controller, plant, joints = start(nodes, client, arm)
+    watch = [controller, plant]
+    n = len(joints)
+    offsets = np.linspace(0.1, -0.1, n)
+
+    # 1. a 3-point goal from the current state succeeds, tracked closely, with feedback
+    q0 = current(client)
+    started = client.records('state')[-1]['stamp']
+    handle = client.send_goal(client.goal(joints, three_points(q0, offsets, MOVE_S[arm]),
+                                          client_id='three'), watch)
+    assert handle.accepted
+    status, code, text = client.result(handle, watch)
+    assert (status, code) == (GoalStatus.STATUS_SUCCEEDED,
+                              FollowJointTrajectory.Result.SUCCESSFUL), text
+    moved = client.states(started)
+    rms = np.sqrt(np.mean(moved['error'] ** 2, axis=0))
+    print(f'{arm}: RMS |ε| per joint {rms}, largest {np.abs(moved["error"]).max(axis=0)}')
+    assert np.all(rms <= TRACKING_RMS), rms
+    if arm == 'anat3':  # real time: 3 s at 20 Hz
+        assert len(client.feedback) >= 20, len(client.feedback)
+        last = client.feedback[-1].feedback
+        assert list(last.joint_names) == list(joints)
+        assert len(last.desired.positions) == len(last.actual.positions) == n
+
+    # 2. a rejected goal (joints it does not control) changes nothing
+    before = client.records('state')[-1]['stamp']
+    handle = client.send_goal(client.goal(('gripper',), [(1.0, (0.1,), (0.0,))],
+                                          client_id='bad-joints'), watch)
+    assert not handle.accepted
+    refused = wait_status(client, 'bad-joints', 'refused', watch)
+    assert 'gripper' in refused['reason'], refused
+    assert 'goal 0 (bad-joints) refused' in controller.text() or 'bad-joints' in \
+        controller.text()
+    after(client, before + NS // 2)
+    held = client.states(before)
+    np.testing.assert_array_equal(held['q_d'], np.broadcast_to(held['q_d'][0],
+                                                               held['q_d'].shape))
+
+    # 3. preemption: a second goal ends the first with INVALID_GOAL "preempted"
+    q0 = current(client)
+    first = client.send_goal(client.goal(joints, [(3.0, q0 + offsets, 0 * offsets)],
+                                         client_id='first'), watch)
+    after(client, client.records('state')[-1]['stamp'] + NS // 2)
+    second = client.send_goal(client.goal(joints, [(1.0, q0, 0 * offsets)],
+                                          client_id='second'), watch)
+    status, code, text = client.result(first, watch)
+    assert (status, code) == (GoalStatus.STATUS_ABORTED,
+                              FollowJointTrajectory.Result.INVALID_GOAL), text
+    assert 'preempted' in text
+    status, code, text = client.result(second, watch)
+    assert status == GoalStatus.STATUS_SUCCEEDED, text
+
+    # 4. a cancel mid-goal: CANCELED, and the desired position stays where it was
+    q0 = current(client)
+    handle = client.send_goal(client.goal(joints, [(3.0, q0 + offsets, 0 * offsets)],
+                                          client_id='cancel'), watch)
+    after(client, client.records('state')[-1]['stamp'] + NS)
+    cancel = handle.cancel_goal_async()
+    wait_until(cancel.done, 15.0, 'the cancel response', watch=watch)
+    status, code, text = client.result(handle, watch)
+    assert status == GoalStatus.STATUS_CANCELED, text
+    at = int(wait_status(client, 'cancel', 'canceled', watch)['stamp_ns'])
+    after(client, at + 2 * NS)
+    held = client.states(at + 1)
+    np.testing.assert_array_equal(held['q_d'], np.broadcast_to(held['q_d'][0],
+                                                               held['q_d'].shape))
+    assert not np.allclose(held['q_d'][0], q0 + offsets, atol=1e-3)  # stopped half-way
+    settled = held['stamp'] >= at + NS
+    drift = np.abs(held['q'][settled] - held['q'][settled][0]).max()
+    print(f'{arm}: drift 1-2 s after the cancel {drift:.3g} rad')
+    assert drift <= HOLD_TOLERANCE
+
+    # 5. the goal's own path tolerance, violated: PATH_TOLERANCE_VIOLATED, then the arm holds
+    q0 = current(client)
+    handle = client.send_goal(client.goal(
+        joints, [(2.0, q0 + offsets, 0 * offsets)], client_id='tight',
+        path_tolerance=[(name, 1e-5) for name in joints]), watch)
+    assert handle.accepted
+    status, code, text = client.result(handle, watch)
+    assert (status, code) == (GoalStatus.STATUS_ABORTED,
+                              FollowJointTrajectory.Result.PATH_TOLERANCE_VIOLATED), text
+    at = int(wait_status(client, 'tight', 'aborted', watch)['stamp_ns'])
+    after(client, at + 2 * NS)
+    held = client.states(at + 1)
+    np.testing.assert_array_equal(held['q_d'], np.broadcast_to(held['q_d'][0],
+                                                               held['q_d'].shape))
+    moved = np.abs(held['q'] - held['q_d'][0]).max()
+    print(f'{arm}: largest |q − q_hold| in 2 s after the abort {moved:.3g} rad')
+    assert moved <= HOLD_TOLERANCE
+    assert not np.isnan(client.states(started)['tau']).any()
+    assert controller.stop() == 0, controller.tail()
