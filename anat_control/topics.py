@@ -23,8 +23,8 @@ SIGNALS = '~/signals'                          # sensor_msgs/JointState: τ, ε,
 JOINT_TRAJECTORY = '~/joint_trajectory'
 # diagnostic_msgs/DiagnosticStatus, reliable volatile depth 100: one per goal outcome
 TRAJECTORY_STATUS = '~/trajectory_status'
-# trajectory_msgs/JointTrajectory, per answered state: points = reference, feedback, error,
-# output (JTC's JointTrajectoryControllerState laid out without control_msgs)
+# control_msgs/JointTrajectoryControllerState (JTC's), per answered state: reference, feedback,
+# error, output
 CONTROLLER_STATE = '~/controller_state'
 # control_msgs/action/FollowJointTrajectory: JTC's action (what MoveIt sends goals to)
 FOLLOW_JOINT_TRAJECTORY = '~/follow_joint_trajectory'

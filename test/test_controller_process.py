@@ -4,8 +4,9 @@ a driver that stalls, and the latched settings.
 The plant (ANAT-3, real time, 100 Hz, no eq. (31) disturbance) and the controller run as
 separate processes (``nodes`` fixture, each test in a ROS domain of its own); the test process
 itself is the client: an rclpy node (:class:`Client`) on the test's domain that sends goals on
-``~/joint_trajectory``, sets parameters, and records ``~/controller_state`` (reference,
-feedback, error, output per answered state), ``~/reference``, ``~/trajectory_status`` and
+``~/joint_trajectory``, sets parameters, and records ``~/controller_state`` (read with the
+standard control_msgs/JointTrajectoryControllerState: reference, feedback, error, output per
+answered state), ``~/reference``, ``~/trajectory_status`` and
 ``~/settings``. Waits are on conditions (a status, a number of states, a log line), never on
 a fixed sleep; the runs' lengths are the experiments'.
 """
@@ -64,6 +65,7 @@ class Client:
         self.node = rclpy.create_node('test_client', context=self.context)
         self._lock = threading.Lock()
         self._records: dict[str, list] = defaultdict(list)
+        from control_msgs.msg import JointTrajectoryControllerState
         from diagnostic_msgs.msg import DiagnosticStatus
         from rcl_interfaces.srv import SetParameters
         from sensor_msgs.msg import JointState
@@ -71,7 +73,8 @@ class Client:
         from trajectory_msgs.msg import JointTrajectory
 
         reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-        self.node.create_subscription(JointTrajectory, topics.CONTROLLER_STATE_TOPIC,
+        self.node.create_subscription(JointTrajectoryControllerState,
+                                      topics.CONTROLLER_STATE_TOPIC,
                                       self._on_state, reliable)
         self.node.create_subscription(JointState, topics.REFERENCE_TOPIC, self._on_reference,
                                       reliable)
@@ -113,7 +116,8 @@ class Client:
             return list(self._records[kind])
 
     def _on_state(self, msg):
-        reference, feedback, error, output = msg.points
+        assert msg.speed_scaling_factor == 1.0
+        reference, feedback, error, output = msg.reference, msg.feedback, msg.error, msg.output
         self._add('state', {
             'stamp': msg.header.stamp.sec * NS + msg.header.stamp.nanosec,
             'names': list(msg.joint_names), 'q_d': list(reference.positions),

@@ -16,10 +16,13 @@ Waits are on conditions (a result, a number of states) with timeouts, never a fi
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 
 from action_msgs.msg import GoalStatus
 from control_msgs.action import FollowJointTrajectory
 from control_msgs.msg import JointTolerance
+from control_msgs.srv import QueryTrajectoryState
 import numpy as np
 import pytest
 from rclpy.action import ActionClient as RclpyActionClient
@@ -36,6 +39,8 @@ RESULT_TIMEOUT_S = 30.0
 # the 3-point move's length: lockstep runs cost little wall time, and the UR5e's wrist_1
 # (moved by the others) needs a gentler move than ANAT-3 for the same RMS
 MOVE_S = {'anat3': 3.0, 'ur5e': 5.0}
+# how far the via point is from the start (rad): ANAT-3's as in the topic goals' test
+OFFSETS = {'anat3': (0.3, 0.0, 0.2), 'ur5e': (0.1, -0.1, 0.1, -0.1, 0.1, -0.1)}
 UR5E = config_file('arms/ur5e.yaml')
 UR5E_JOINTS = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
                'wrist_2_joint', 'wrist_3_joint')
@@ -49,6 +54,17 @@ class ActionClient(Client):
         self.action = RclpyActionClient(self.node, FollowJointTrajectory,
                                         topics.FOLLOW_JOINT_TRAJECTORY_ACTION)
         self.feedback: list = []
+        self._query = self.node.create_client(QueryTrajectoryState,
+                                              topics.QUERY_STATE_SERVICE)
+
+    def query(self, stamp_ns: int):
+        """~/query_state at a stamp; the response."""
+        assert self._query.wait_for_service(timeout_sec=START_TIMEOUT_S)
+        request = QueryTrajectoryState.Request()
+        request.time.sec, request.time.nanosec = divmod(int(stamp_ns), NS)
+        future = self._query.call_async(request)
+        wait_until(future.done, 15.0, 'the query_state answer')
+        return future.result()
 
     def goal(self, joint_names, points, *, path_tolerance=(), client_id=''):
         """A goal as MoveIt sends it: no tolerances (unless given), header stamp 0."""
@@ -104,7 +120,9 @@ def start(nodes, client, arm: str):
         client.wait_subscribed([controller])
         plant = nodes.node('plant', 'plant', 'clock:=lockstep', config=UR5E)
         joints = UR5E_JOINTS
-    wait_until(lambda: len(client.records('state')) >= 10, START_TIMEOUT_S,
+    # a second of hold first: the law's start (from the measured effort) has settled, as on
+    # an arm whose controller runs before MoveIt sends anything
+    wait_until(lambda: len(client.records('state')) >= 100, START_TIMEOUT_S,
                'the controller answering states', watch=[controller, plant])
     return controller, plant, joints
 
@@ -132,7 +150,7 @@ def test_follow_joint_trajectory_as_moveit_uses_it(nodes, client, arm):
     controller, plant, joints = start(nodes, client, arm)
     watch = [controller, plant]
     n = len(joints)
-    offsets = np.linspace(0.1, -0.1, n)
+    offsets = np.array(OFFSETS[arm])
 
     # 1. a 3-point goal from the current state succeeds, tracked closely, with feedback
     q0 = current(client)
@@ -145,7 +163,11 @@ def test_follow_joint_trajectory_as_moveit_uses_it(nodes, client, arm):
                               FollowJointTrajectory.Result.SUCCESSFUL), text
     moved = client.states(started)
     rms = np.sqrt(np.mean(moved['error'] ** 2, axis=0))
-    print(f'{arm}: RMS |ε| per joint {rms}, largest {np.abs(moved["error"]).max(axis=0)}')
+    worst = np.abs(moved['error']).max(axis=1)
+    gaps = np.diff(moved['stamp']) / NS
+    print(f'{arm}: RMS |ε| per joint {rms}, largest {worst.max():.3g} rad at '
+          f'{(moved["stamp"][np.argmax(worst)] - started) / NS:.2f} s; {len(gaps)} states, '
+          f'longest gap {gaps.max():.3f} s')
     assert np.all(rms <= TRACKING_RMS), rms
     if arm == 'anat3':  # real time: 3 s at 20 Hz
         assert len(client.feedback) >= 20, len(client.feedback)
@@ -171,7 +193,12 @@ def test_follow_joint_trajectory_as_moveit_uses_it(nodes, client, arm):
     q0 = current(client)
     first = client.send_goal(client.goal(joints, [(3.0, q0 + offsets, 0 * offsets)],
                                          client_id='first'), watch)
-    after(client, client.records('state')[-1]['stamp'] + NS // 2)
+    now = client.records('state')[-1]['stamp']
+    after(client, now + NS // 2)
+    queried = client.query(now + NS)  # ~/query_state: the running goal's q_d ahead
+    assert queried.success and list(queried.name) == list(joints), queried
+    assert np.all(np.abs(np.array(queried.position) - q0) <= np.abs(offsets) + 1e-9)
+    assert np.any(np.abs(np.array(queried.position) - q0) > 1e-3)
     second = client.send_goal(client.goal(joints, [(1.0, q0, 0 * offsets)],
                                           client_id='second'), watch)
     status, code, text = client.result(first, watch)
@@ -180,6 +207,16 @@ def test_follow_joint_trajectory_as_moveit_uses_it(nodes, client, arm):
     assert 'preempted' in text
     status, code, text = client.result(second, watch)
     assert status == GoalStatus.STATUS_SUCCEEDED, text
+    assert not client.query(client.records('state')[-1]['stamp']).success  # none runs
+    # ... and a goal on the topic preempts an action goal the same way
+    third = client.send_goal(client.goal(joints, [(3.0, q0 + offsets, 0 * offsets)],
+                                         client_id='third'), watch)
+    wait_status(client, 'third', 'accepted', watch)
+    client.send('topic', joints, [(1.0, q0, 0 * offsets)])
+    status, code, text = client.result(third, watch)
+    assert (status, code) == (GoalStatus.STATUS_ABORTED,
+                              FollowJointTrajectory.Result.INVALID_GOAL), text
+    wait_status(client, 'topic', 'succeeded', watch)
 
     # 4. a cancel mid-goal: CANCELED, and the desired position stays where it was
     q0 = current(client)
@@ -219,4 +256,13 @@ def test_follow_joint_trajectory_as_moveit_uses_it(nodes, client, arm):
     print(f'{arm}: largest |q − q_hold| in 2 s after the abort {moved:.3g} rad')
     assert moved <= HOLD_TOLERANCE
     assert not np.isnan(client.states(started)['tau']).any()
+
+    # 6. inactive (deactivated): a goal is rejected
+    deactivate = subprocess.run([sys.executable, '-m', 'anat_control.lifecycle', 'deactivate'],
+                                env=nodes.env, capture_output=True, text=True, timeout=60)
+    assert deactivate.returncode == 0, deactivate.stdout + deactivate.stderr
+    handle = client.send_goal(client.goal(joints, [(1.0, q0, 0 * offsets)],
+                                          client_id='inactive'), watch)
+    assert not handle.accepted
+    assert 'not active' in wait_status(client, 'inactive', 'refused', watch)['reason']
     assert controller.stop() == 0, controller.tail()

@@ -42,12 +42,12 @@ Publishes, stamped with the stamp of the state they answer:
 * ``~/signals`` (sensor_msgs/JointState): ``position`` holds, for names ``tau/<joint>``,
   ``eps/<joint>``, ``sigma/<joint>``, ``S/<joint>``, ``h_hat/<joint>``, the torque sent, ε,
   σ (eq. 4), S (eq. 9) and the TDE estimate Ĥ (eq. 15);
-* ``~/controller_state`` (trajectory_msgs/JointTrajectory): ``joint_names`` = the joints,
-  ``points`` = [reference, feedback, error, output], as JTC's JointTrajectoryControllerState
-  lays them out (control_msgs is not available): reference q_d, q̇_d, q̈_d; feedback q, q̇;
-  error q_d − q, q̇_d − q̇ (JTC's sign; the law's ε of eq. (4) is q − q_d); output effort = the
-  torque sent;
+* ``~/controller_state`` (control_msgs/JointTrajectoryControllerState, JTC's): ``joint_names``
+  = the joints; ``reference`` q_d, q̇_d, q̈_d; ``feedback`` q, q̇; ``error`` q_d − q, q̇_d − q̇
+  (JTC's sign; the law's ε of eq. (4) is q − q_d); ``output`` effort = the torque sent;
+  ``speed_scaling_factor`` 1.0;
 
+and, when something is decided,
 and, when something is decided,
 
 * ``~/trajectory_status`` (diagnostic_msgs/DiagnosticStatus, reliable, volatile, depth 100):
@@ -60,6 +60,13 @@ and, when something is decided,
 * ``~/settings`` (std_msgs/String, reliable, transient local, depth 1: latched): JSON of
   ``ControllerCore.settings()`` (law and every gain, M̄, limits, reference mode, trajectory
   limits and tolerances, timeouts), at start and after every accepted parameter change.
+
+Serves (from configure on)
+
+* ``~/follow_joint_trajectory`` (control_msgs/action/FollowJointTrajectory, JTC's action, what
+  MoveIt sends its goals to): :mod:`anat_control.nodes.trajectory_action`;
+* ``~/query_state`` (control_msgs/srv/QueryTrajectoryState): the desired state of the running
+  trajectory at a time on the state-stamp clock; ``success`` false when none runs;
 
 and, whatever the lifecycle state, ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, every
 ``diagnostics_period_s``, 1 s by default): one status ``anat_controller`` with the lifecycle
@@ -99,6 +106,8 @@ from __future__ import annotations
 import json
 import time
 
+from control_msgs.msg import JointTrajectoryControllerState
+from control_msgs.srv import QueryTrajectoryState
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
@@ -106,7 +115,7 @@ from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from trajectory_msgs.msg import JointTrajectory
 
 from .. import topics
 from ..configuration import (
@@ -415,8 +424,10 @@ class ControllerNode(LifecycleNode):
         self._reference_pub = self.create_publisher(JointState, topics.REFERENCE,
                                                     PUBLISHER_DEPTH)
         self._signals_pub = self.create_publisher(JointState, topics.SIGNALS, PUBLISHER_DEPTH)
-        self._state_pub = self.create_publisher(JointTrajectory, topics.CONTROLLER_STATE,
-                                                PUBLISHER_DEPTH)
+        self._state_pub = self.create_publisher(JointTrajectoryControllerState,
+                                                topics.CONTROLLER_STATE, PUBLISHER_DEPTH)
+        query = self.create_service(QueryTrajectoryState, topics.QUERY_STATE,
+                                    self._on_query_state)
         self._status_pub = self.create_publisher(
             DiagnosticStatus, topics.TRAJECTORY_STATUS,
             QoSProfile(depth=STATUS_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
@@ -432,14 +443,14 @@ class ControllerNode(LifecycleNode):
         self._entities = [('subscription', self._state_sub), ('subscription', trajectory_sub),
                           *(('publisher', pub) for pub in self._publishers_of_answers()),
                           ('publisher', self._status_pub), ('publisher', self._settings_pub),
-                          ('timer', timer)]
+                          ('timer', timer), ('service', query)]
         # The messages of every cycle, built once (publish serialises them at once): a new
         # JointTrajectory of 4 points per state cost more than the law itself.
         self._command = Float64MultiArray()
         self._reference = JointState(name=list(self.joints))
         self._signals = JointState(name=[f'{s}/{j}' for s in SIGNALS for j in self.joints])
-        self._state = JointTrajectory(joint_names=list(self.joints),
-                                      points=[JointTrajectoryPoint() for _ in range(4)])
+        self._state = JointTrajectoryControllerState(joint_names=list(self.joints),
+                                                     speed_scaling_factor=1.0)
 
     def _publishers_of_answers(self):
         return [self._command_pub, self._reference_pub, self._signals_pub, self._state_pub]
@@ -512,7 +523,8 @@ class ControllerNode(LifecycleNode):
         # JTC's controller state: reference, feedback, error (reference − feedback), output
         state = self._state
         state.header.stamp = stamp
-        wanted, feedback, error, output = state.points
+        wanted, feedback, error, output = state.reference, state.feedback, state.error, \
+            state.output
         wanted.positions, wanted.velocities, wanted.accelerations = q_d, dq_d, ddq_d
         feedback.positions, feedback.velocities = answer.q.tolist(), answer.dq.tolist()
         error.positions, error.velocities = answer.error_q.tolist(), answer.error_dq.tolist()
@@ -572,6 +584,21 @@ class ControllerNode(LifecycleNode):
         now_ns = 0 if self.core is None else self.core.last_stamp_ns or 0
         self._publish_status(GoalStatus(NO_GOAL_ID, Outcome.REFUSED, reason, now_ns),
                              client_id, goal_stamp_ns)
+
+    def _on_query_state(self, request, response):
+        """JTC's ~/query_state: the desired state of the running trajectory at
+        ``request.time`` (on the state-stamp clock); success false when none runs."""
+        follower = None if self.core is None else self.core.follower
+        if follower is None or follower.active_goal_id is None:
+            response.success = False
+            response.message = 'no trajectory is running'
+            return response
+        q_d, dq_d, ddq_d, _ = follower.desired(stamp_to_ns(request.time))
+        response.success, response.message = True, f'goal {follower.active_goal_id}'
+        response.name = list(self.joints)
+        response.position, response.velocity = q_d.tolist(), dq_d.tolist()
+        response.acceleration = ddq_d.tolist()
+        return response
 
     def publish_statuses(self):
         """The core's new goal statuses on ~/trajectory_status; action goals' endings."""
