@@ -39,6 +39,9 @@ RESULT_TIMEOUT_S = 30.0
 # the 3-point move's length: lockstep runs cost little wall time, and the UR5e's wrist_1
 # (moved by the others) needs a gentler move than ANAT-3 for the same RMS
 MOVE_S = {'anat3': 3.0, 'ur5e': 5.0}
+# goals that are preempted or canceled while they run: lockstep runs ~30x real time, so the
+# UR5e's are long enough in its time for a client's round trip
+LONG_S = {'anat3': 3.0, 'ur5e': 60.0}
 # how far the via point is from the start (rad): ANAT-3's as in the topic goals' test
 OFFSETS = {'anat3': (0.3, 0.0, 0.2), 'ur5e': (0.1, -0.1, 0.1, -0.1, 0.1, -0.1)}
 UR5E = config_file('arms/ur5e.yaml')
@@ -176,7 +179,8 @@ def test_follow_joint_trajectory_as_moveit_uses_it(nodes, client, arm):
         assert len(last.desired.positions) == len(last.actual.positions) == n
 
     # 2. a rejected goal (joints it does not control) changes nothing
-    before = client.records('state')[-1]['stamp']
+    # (lockstep: the states received may still lag behind the success)
+    before = int(wait_status(client, 'three', 'succeeded', watch)['stamp_ns'])
     handle = client.send_goal(client.goal(('gripper',), [(1.0, (0.1,), (0.0,))],
                                           client_id='bad-joints'), watch)
     assert not handle.accepted
@@ -191,11 +195,13 @@ def test_follow_joint_trajectory_as_moveit_uses_it(nodes, client, arm):
 
     # 3. preemption: a second goal ends the first with INVALID_GOAL "preempted"
     q0 = current(client)
-    first = client.send_goal(client.goal(joints, [(3.0, q0 + offsets, 0 * offsets)],
+    long_s = LONG_S[arm]
+    first = client.send_goal(client.goal(joints, [(long_s, q0 + offsets, 0 * offsets)],
                                          client_id='first'), watch)
-    now = client.records('state')[-1]['stamp']
-    after(client, now + NS // 2)
-    queried = client.query(now + NS)  # ~/query_state: the running goal's q_d ahead
+    start_ns = int(wait_status(client, 'first', 'accepted', watch)['stamp_ns'])
+    after(client, start_ns + NS // 2)
+    # ~/query_state: the running goal's q_d half-way
+    queried = client.query(start_ns + int(long_s / 2 * NS))
     assert queried.success and list(queried.name) == list(joints), queried
     assert np.all(np.abs(np.array(queried.position) - q0) <= np.abs(offsets) + 1e-9)
     assert np.any(np.abs(np.array(queried.position) - q0) > 1e-3)
@@ -209,20 +215,20 @@ def test_follow_joint_trajectory_as_moveit_uses_it(nodes, client, arm):
     assert status == GoalStatus.STATUS_SUCCEEDED, text
     assert not client.query(client.records('state')[-1]['stamp']).success  # none runs
     # ... and a goal on the topic preempts an action goal the same way
-    third = client.send_goal(client.goal(joints, [(3.0, q0 + offsets, 0 * offsets)],
+    third = client.send_goal(client.goal(joints, [(long_s, q0 + offsets, 0 * offsets)],
                                          client_id='third'), watch)
     wait_status(client, 'third', 'accepted', watch)
     client.send('topic', joints, [(1.0, q0, 0 * offsets)])
     status, code, text = client.result(third, watch)
     assert (status, code) == (GoalStatus.STATUS_ABORTED,
                               FollowJointTrajectory.Result.INVALID_GOAL), text
-    wait_status(client, 'topic', 'succeeded', watch)
+    after(client, int(wait_status(client, 'topic', 'succeeded', watch)['stamp_ns']))
 
     # 4. a cancel mid-goal: CANCELED, and the desired position stays where it was
     q0 = current(client)
-    handle = client.send_goal(client.goal(joints, [(3.0, q0 + offsets, 0 * offsets)],
+    handle = client.send_goal(client.goal(joints, [(long_s, q0 + offsets, 0 * offsets)],
                                           client_id='cancel'), watch)
-    after(client, client.records('state')[-1]['stamp'] + NS)
+    after(client, int(wait_status(client, 'cancel', 'accepted', watch)['stamp_ns']) + NS)
     cancel = handle.cancel_goal_async()
     wait_until(cancel.done, 15.0, 'the cancel response', watch=watch)
     status, code, text = client.result(handle, watch)
@@ -239,7 +245,7 @@ def test_follow_joint_trajectory_as_moveit_uses_it(nodes, client, arm):
     assert drift <= HOLD_TOLERANCE
 
     # 5. the goal's own path tolerance, violated: PATH_TOLERANCE_VIOLATED, then the arm holds
-    q0 = current(client)
+    q0 = held['q_d'][-1]
     handle = client.send_goal(client.goal(
         joints, [(2.0, q0 + offsets, 0 * offsets)], client_id='tight',
         path_tolerance=[(name, 1e-5) for name in joints]), watch)

@@ -8,16 +8,19 @@ or rejected at once, with the reason logged and on ``~/trajectory_status``), and
 the follower decides later comes back here through the node's statuses
 (:func:`~anat_control.control.action_results.action_result` says what it is for the client).
 
-Nothing here waits in a callback: the execute callback is a coroutine that awaits a future
-the node's status routing resolves (in the state callback that decided the outcome), and
-feedback (header, joint_names, desired, actual, error of the last answered state) goes out
-from a timer at ``action_monitor_rate``.
+Nothing here waits in a callback, and no task waits in the executor: an accepted goal is
+only *executed* (rclpy's ``execute``, which runs the execute callback) once the follower has
+decided its outcome, in the callback that decided it; the execute callback then sets the
+final state and returns the result at once. (A coroutine awaiting the outcome instead keeps
+rclpy's EventsExecutor busy: the controller's CPU went from 7 % to 67 % of a core while a
+goal ran, and states queued up.) So a running goal's status is ACCEPTED, not EXECUTING, until
+it ends. Feedback (header, joint_names, desired, actual, error of the last answered state)
+goes out from a timer at ``action_monitor_rate``.
 """
 from __future__ import annotations
 
 from control_msgs.action import FollowJointTrajectory
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
-from rclpy.task import Future
 from trajectory_msgs.msg import JointTrajectoryPoint
 
 from .. import topics
@@ -66,8 +69,8 @@ class TrajectoryAction:
     def __init__(self, node, monitor_rate_hz: float):
         self._node = node
         self._submitted: dict[int, int] = {}    # id(goal message) -> core goal id
-        self._futures: dict[int, Future] = {}   # core goal id -> its ending (ActionResult)
-        self._handles: dict[int, object] = {}   # core goal id -> ServerGoalHandle
+        self._handles: dict[int, object] = {}   # core goal id -> ServerGoalHandle, running
+        self._endings: dict[int, ActionResult] = {}  # id(handle) -> its ending, executing
         self._early: dict[int, ActionResult] = {}  # endings decided before the handle came
         self._server = ActionServer(
             node, FollowJointTrajectory, topics.FOLLOW_JOINT_TRAJECTORY,
@@ -97,34 +100,29 @@ class TrajectoryAction:
 
     def _on_accepted(self, handle) -> None:
         goal_id = self._submitted.pop(id(handle.request))
-        future = Future()
-        self._futures[goal_id], self._handles[goal_id] = future, handle
+        self._handles[goal_id] = handle
         early = self._early.pop(goal_id, None)
         if early is not None:
             self._end(goal_id, early)
-        handle.execute()
 
-    async def _execute(self, handle):
-        goal_id = next(g for g, h in self._handles.items() if h is handle)
-        ending: ActionResult = await self._futures[goal_id]
-        del self._futures[goal_id], self._handles[goal_id]
-        result = FollowJointTrajectory.Result(error_code=ending.error_code,
-                                              error_string=ending.error_string)
+    def _execute(self, handle):
+        """Called by ``handle.execute()`` from :meth:`_end`: the ending is known."""
+        ending = self._endings.pop(id(handle))
         if ending.state == 'succeeded':
             handle.succeed()
         elif ending.state == 'canceled' and handle.is_cancel_requested:
             handle.canceled()
         else:
             handle.abort()
-        return result
+        return FollowJointTrajectory.Result(error_code=ending.error_code,
+                                            error_string=ending.error_string)
 
     def _on_cancel(self, handle) -> CancelResponse:
         goal_id = next((g for g, h in self._handles.items() if h is handle), None)
-        if goal_id is None or self._futures[goal_id].done():
+        if goal_id is None or self._node.core.cancel_trajectory(goal_id) is None:
             return CancelResponse.REJECT
-        if self._node.core.cancel_trajectory(goal_id) is None:
-            return CancelResponse.REJECT
-        self._node.publish_statuses()  # resolves the goal's future (CANCELED)
+        # rclpy moves the goal to CANCELING once this returns; the CANCELED status the core
+        # queued ends it at the next answered state (publish_statuses)
         return CancelResponse.ACCEPT
 
     def finish(self, status: GoalStatus) -> None:
@@ -133,15 +131,15 @@ class TrajectoryAction:
         if ending is None:
             return
         goal_id = status.goal_id
-        if goal_id in self._futures:
+        if goal_id in self._handles:
             self._end(goal_id, ending)
         elif goal_id in self._submitted.values():
             self._early[goal_id] = ending
 
     def _end(self, goal_id: int, ending: ActionResult) -> None:
-        future = self._futures[goal_id]
-        if not future.done():
-            future.set_result(ending)
+        handle = self._handles.pop(goal_id)
+        self._endings[id(handle)] = ending
+        handle.execute()
 
     # --- feedback ---------------------------------------------------------------------
     def _publish_feedback(self) -> None:
@@ -166,7 +164,7 @@ class TrajectoryAction:
 
     def close(self, reason: str) -> None:
         """End every goal still open (aborted, INVALID_GOAL, ``reason``) and the server."""
-        for goal_id in list(self._futures):
+        for goal_id in list(self._handles):
             self._end(goal_id, ActionResult('aborted', INVALID_GOAL, reason))
         self._node.destroy_timer(self._timer)
         self._server.destroy()
