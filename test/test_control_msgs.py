@@ -168,3 +168,15 @@ def test_a_publisher_announces_the_jazzy_hash(jazzy_hashes):
         rclpy.try_shutdown(context=context)
     assert announced == jazzy_hashes['control_msgs/msg/JointTrajectoryControllerState'], (
         announced, sys.prefix)
+
+
+def test_a_bag_writer_stores_the_jazzy_hash(jazzy_hashes):
+    """rosbags ships no control_msgs: the writer takes the installed definition (the schema a
+    bag of ~/controller_state carries) and gives the Jazzy type hash."""
+    from anat_control.bag.writer import message_definition
+
+    name = 'control_msgs/msg/JointTrajectoryControllerState'
+    msgdef, type_hash = message_definition(name)
+    assert type_hash == jazzy_hashes[name]
+    assert 'float64 speed_scaling_factor' in msgdef
+    assert 'MSG: trajectory_msgs/MultiDOFJointTrajectoryPoint' in msgdef

@@ -27,11 +27,19 @@ import numpy as np
 import pytest
 from rclpy.action import ActionClient as RclpyActionClient
 from test_controller_process import JOINTS, NS, PLANT, Client, wait_status
-from test_nodes_process import START_TIMEOUT_S, wait_until
+from test_nodes_process import (
+    START_TIMEOUT_S,
+    by_name,
+    recorder_listens_to_controller,
+    wait_until,
+)
 from trajectory_msgs.msg import JointTrajectoryPoint
 
 from anat_control import topics
+from anat_control.analysis.analyze import trace_from_bag
+from anat_control.bag.reader import read_bag
 from anat_control.paths import config_file
+from anat_control.topics import RECORDED_TOPICS
 
 TRACKING_RMS = 2e-3     # rad, the issue's bound on RMS |ε| of a 3-point goal
 HOLD_TOLERANCE = 1e-3   # rad, how far the arm may move once it holds after an abort
@@ -272,3 +280,42 @@ def test_follow_joint_trajectory_as_moveit_uses_it(nodes, client, arm):
     assert not handle.accepted
     assert 'not active' in wait_status(client, 'inactive', 'refused', watch)['reason']
     assert controller.stop() == 0, controller.tail()
+
+
+def test_the_recorder_records_controller_state_and_the_bag_reads_it(nodes):
+    """A lockstep run recorded with ~/controller_state: the bag holds the control_msgs type
+    (schema and hash of the installed definitions), read_bag decodes it column-wise, and its
+    reference, feedback, error and output agree with ~/reference, the states and ~/signals
+    of the same bag, which the analysis reads as before."""
+    recorded = [*RECORDED_TOPICS, topics.CONTROLLER_STATE_TOPIC]
+    bag = nodes.directory / 'bag'
+    recorder = nodes.node('recorder', 'recorder', f'output:={bag}',
+                          f'topics:=[{",".join(recorded)}]')
+    controller = nodes.node('controller', 'controller', 'state_qos:=reliable',
+                            'state_timeout_s:=0.0', 'lockstep:=true')
+    wait_until(lambda: recorder_listens_to_controller(recorder)
+               and f'subscribed {topics.CONTROLLER_STATE_TOPIC} (' in recorder.text(),
+               START_TIMEOUT_S, "the recorder's subscriptions", watch=[recorder, controller])
+    plant = nodes.node('plant', 'plant', 'clock:=lockstep', 'duration_s:=2.0',
+                       'start_subscribers:=2', 'start_clock_subscribers:=1')
+    wait_until(lambda: not plant.alive(), START_TIMEOUT_S + 30, 'the plant to finish',
+               watch=[recorder, controller])
+    assert controller.stop() == 0 and recorder.stop() == 0, controller.tail()
+    contents = read_bag(bag)
+    assert not contents.warnings, contents.warnings
+    state = contents[topics.CONTROLLER_STATE_TOPIC]
+    assert state.type_name == 'control_msgs/msg/JointTrajectoryControllerState'
+    assert state.bulk_decoded and state.count == contents[topics.SIGNALS_TOPIC].count == 200
+    assert np.all(state['speed_scaling_factor'] == 1.0)
+    reference = contents[topics.REFERENCE_TOPIC]
+    np.testing.assert_array_equal(state['header.stamp_ns'], reference.stamp_ns)
+    np.testing.assert_array_equal(state['reference.positions'], reference['position'])
+    np.testing.assert_array_equal(state['reference.velocities'], reference['velocity'])
+    states = contents[topics.JOINT_STATES_TOPIC]
+    rows = np.searchsorted(states.stamp_ns, state['header.stamp_ns'])
+    np.testing.assert_array_equal(state['feedback.positions'], by_name(states, 'position')[rows])
+    np.testing.assert_allclose(state['error.positions'],
+                               state['reference.positions'] - state['feedback.positions'],
+                               rtol=0, atol=1e-15)
+    trace = trace_from_bag(contents)
+    np.testing.assert_array_equal(state['output.effort'], trace.tau)

@@ -74,12 +74,49 @@ def message_definition(type_name: str) -> tuple[str, str]:
     """
     store = _jazzy_typestore()
     if type_name not in store.fielddefs:
-        raise KeyError(
-            f'message type {type_name!r} is not in rosbags\' ROS 2 Jazzy type store; pass its '
-            'definition as msgdef= (and type_description_hash=) to BagWriter.add_topic'
-        )
+        store = _installed_typestore(type_name)
     msgdef, _ = store.generate_msgdef(type_name, ros_version=2)
     return msgdef, store.hash_rihs01(type_name)
+
+
+def _nested_names(node) -> set:
+    """The ``pkg/msg/Name`` type names anywhere in a rosbags field definition."""
+    if isinstance(node, str):
+        return {node} if '/msg/' in node else set()
+    if isinstance(node, (tuple, list)):
+        return set().union(*(_nested_names(item) for item in node)) if node else set()
+    return set()
+
+
+@functools.lru_cache(maxsize=32)
+def _installed_typestore(type_name: str):
+    """rosbags' Jazzy store plus ``type_name`` (and the types it uses that rosbags lacks),
+    from the ``.msg`` files of the installed interface packages (``share/<pkg>/msg/`` under
+    ``AMENT_PREFIX_PATH``): control_msgs, for instance, which rosbags does not ship."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    types: dict = {}
+    pending = [type_name]
+    while pending:
+        name = pending.pop()
+        if name in types or name in store.fielddefs:
+            continue
+        package, _, message = name.partition('/msg/')
+        found = [Path(prefix) / 'share' / package / 'msg' / f'{message}.msg'
+                 for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep)
+                 if prefix]
+        found = [path for path in found if path.is_file()]
+        if not package or not message or not found:
+            raise KeyError(
+                f'message type {name!r} is neither in rosbags\' ROS 2 Jazzy type store nor '
+                'installed (share/<package>/msg/ under AMENT_PREFIX_PATH); pass its '
+                'definition as msgdef= (and type_description_hash=) to BagWriter.add_topic')
+        parsed = get_types_from_msg(found[0].read_text(), name)
+        types.update(parsed)
+        pending.extend(_nested_names(parsed[name]))
+    store.register(types)
+    return store
 
 
 @dataclass
