@@ -156,8 +156,23 @@ def test_controller_topics_live_under_the_node():
     assert controller_topics('/anat_controller') == {
         'trajectory': '/anat_controller/joint_trajectory',
         'status': '/anat_controller/trajectory_status',
-        'settings': '/anat_controller/settings', 'node': '/anat_controller'}
+        'settings': '/anat_controller/settings',
+        'action': '/anat_controller/follow_joint_trajectory', 'node': '/anat_controller'}
     assert controller_topics('arm/ctrl/')['status'] == '/arm/ctrl/trajectory_status'
+
+
+@pytest.mark.parametrize('status, code, text, outcome, exit_code', [
+    (4, 0, 'goal reached', 'succeeded', 0),
+    (6, -4, 'joint j2 off', 'aborted', 1),
+    (6, -1, 'preempted: replaced by goal 3', 'aborted', 1),
+    (5, 0, 'canceled', 'canceled', 1),
+])
+def test_an_action_result_is_judged_by_its_status(status, code, text, outcome, exit_code):
+    result = client.action_outcome(status, code, text)
+    assert (result.outcome.value, result.exit_code) == (outcome, exit_code)
+    assert text in result.reason
+    if code == -4:
+        assert 'PATH_TOLERANCE_VIOLATED' in str(result)
 
 
 def test_the_default_timeout_covers_the_trajectory_and_its_start():

@@ -103,6 +103,16 @@ def wait_for_text(log: Path, text: str, timeout_s: float, processes=()) -> None:
         time.sleep(0.05)
 
 
+def wait_for_text_count(log: Path, text: str, count: int, timeout_s: float, processes=()):
+    """Until ``text`` appears ``count`` times in ``log``."""
+    deadline = time.monotonic() + timeout_s
+    while log.read_text(errors='replace').count(text) < count:
+        if time.monotonic() > deadline or any(p.poll() is not None for p in processes):
+            raise AssertionError(f'fewer than {count} {text!r} in {log}:\n'
+                                 + log.read_text()[-3000:])
+        time.sleep(0.05)
+
+
 def stop_all(processes, env) -> None:
     codes = [stop(p, signal.SIGINT) for p in reversed(processes)]
     if any(code == -signal.SIGKILL for code in codes):
@@ -149,6 +159,19 @@ def test_goals_over_dds_succeed_or_are_refused_with_the_reason(ros_env, tmp_path
         code, output = finish(played)
         assert code == 0, output
         assert 'succeeded' in output
+        # the old way, on the topic
+        code, output = finish(client(ros_env, '--topic', '--pose', '0.2', '0.1', '0.0',
+                                     '--time', '1.0', *timeout))
+        assert code == 0 and 'succeeded' in output and 'result:' not in output, output
+        # Ctrl-C during an action goal cancels it: the arm holds, exit 130
+        log = tmp_path / 'controller.log'
+        accepted_before = log.read_text().count(' accepted: ')
+        long = client(ros_env, '--pose', '0.5', '-0.3', '0.3', '--time', '20', *timeout)
+        wait_for_text_count(log, ' accepted: ', accepted_before + 1, 30.0, [long])
+        long.send_signal(signal.SIGINT)
+        code, output = finish(long)
+        assert code == 130 and 'canceled' in output, output
+        wait_for_text(log, 'canceled: holding the desired position', 10.0, processes)
     finally:
         stop_all(processes, ros_env)
     assert all(p.returncode in (0, -signal.SIGINT) for p in processes), \

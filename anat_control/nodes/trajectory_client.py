@@ -1,6 +1,7 @@
 """The ROS side of ``send_trajectory`` (:mod:`anat_control.tools.send_trajectory`): one rclpy
-node that reads the controller's latched settings, hears its trajectory statuses and
-publishes a goal once both ways are matched.
+node that reads the controller's latched settings, hears its trajectory statuses and sends a
+goal once both ways are matched: a FollowJointTrajectory action goal (waiting for its
+result; a Ctrl-C cancels it), or with ``--topic`` a JointTrajectory message.
 
 What to send and what a status means are the tool's plain functions; this module only
 spins, subscribes, publishes and waits.
@@ -14,6 +15,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
@@ -31,10 +33,14 @@ class TrajectoryClient:
         # The nodes' Fast DDS profile: a short heartbeat, so a lost sample is re-sent in 50 ms.
         os.environ.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', str(config_file('fastdds.xml')))
         self.names = names
-        rclpy.init(args=['--ros-args', '--disable-rosout-logs'])
+        # Python's own SIGINT handling (KeyboardInterrupt), not rclpy's: rclpy stays up after
+        # a Ctrl-C, so that the goal can still be cancelled
+        rclpy.init(args=['--ros-args', '--disable-rosout-logs'],
+                   signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node(f'send_trajectory_{os.getpid()}')
         self._statuses = None
         self._publisher = None
+        self._action = None
 
     def close(self) -> None:
         self.node.destroy_node()
@@ -67,17 +73,40 @@ class TrajectoryClient:
             QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, **RELIABLE))
         return settings[-1] if self.wait(lambda: bool(settings), deadline) else None
 
-    def connect(self, on_status, deadline: float) -> bool:
-        """Subscribe the statuses (``on_status(DiagnosticStatus)``), advertise the trajectory
-        topic, and wait until both are matched with the controller: the status topic is
-        volatile, so an outcome published before the match would never reach this client."""
+    def connect(self, on_status, deadline: float, *, action: bool = False) -> bool:
+        """Subscribe the statuses (``on_status(DiagnosticStatus)``), and advertise the
+        trajectory topic (or, ``action``, make the action client), and wait until both are
+        matched with the controller: the status topic is volatile, so an outcome published
+        before the match would never reach this client."""
         self._statuses = self.node.create_subscription(
             DiagnosticStatus, self.names['status'], on_status,
             QoSProfile(depth=STATUS_DEPTH, **RELIABLE))
+        if action:
+            from control_msgs.action import FollowJointTrajectory
+            from rclpy.action import ActionClient
+
+            self._action = ActionClient(self.node, FollowJointTrajectory, self.names['action'])
+            return self.wait(lambda: self._statuses.get_publisher_count() >= 1
+                             and self._action.server_is_ready(), deadline)
         self._publisher = self.node.create_publisher(JointTrajectory, self.names['trajectory'],
                                                      QoSProfile(depth=10, **RELIABLE))
         return self.wait(lambda: self._statuses.get_publisher_count() >= 1
                          and self._controller_listens(), deadline)
+
+    def send_goal(self, goal, deadline: float):
+        """Send a FollowJointTrajectory goal; its handle once answered (None: no answer)."""
+        future = self._action.send_goal_async(goal)
+        return future.result() if self.wait(future.done, deadline) else None
+
+    def result(self, handle, deadline: float):
+        """The goal's result (``.status``, ``.result``) once it ended; None: not in time."""
+        future = handle.get_result_async()
+        return future.result() if self.wait(future.done, deadline) else None
+
+    def cancel(self, handle, deadline: float) -> bool:
+        """Ask to cancel the goal; whether the controller answered in time."""
+        future = handle.cancel_goal_async()
+        return self.wait(future.done, deadline)
 
     def send(self, message: JointTrajectory) -> None:
         self._publisher.publish(message)

@@ -6,12 +6,17 @@ A small client for users without ros2cli::
     send_trajectory --pose 0.6 -0.4 --time 3 --joints shoulder elbow   # a partial goal
     send_trajectory --file waypoints.csv                   # or .yaml: play waypoints
 
-It publishes one ``trajectory_msgs/JointTrajectory`` on ``<controller>/joint_trajectory``
-(the topic of ros2_control's joint_trajectory_controller) and waits on
-``<controller>/trajectory_status`` (``diagnostic_msgs/DiagnosticStatus``, one message per
-decision of the controller) for the final outcome of *its* goal: the goal's
-``header.frame_id`` is a token unique to this run, which the controller copies into the
-status's ``hardware_id`` (JTC ignores ``frame_id``; this is the controller's extension).
+It sends one ``control_msgs/action/FollowJointTrajectory`` goal to
+``<controller>/follow_joint_trajectory`` (the action of ros2_control's
+joint_trajectory_controller, what MoveIt uses) and waits for its result; with ``--topic`` it
+publishes a ``trajectory_msgs/JointTrajectory`` on ``<controller>/joint_trajectory`` (JTC's
+topic) instead. Either way it also listens on ``<controller>/trajectory_status``
+(``diagnostic_msgs/DiagnosticStatus``, one message per decision of the controller) for what
+the controller says of *its* goal: the goal's ``header.frame_id`` is a token unique to this
+run, which the controller copies into the status's ``hardware_id`` (JTC ignores
+``frame_id``; this is the controller's extension). That is how a rejected action goal's
+reason is printed (an action has no result for a rejected goal), and how a topic goal's
+outcome is known at all.
 
 Joint names: ``--joints``, else the controller's ``joints`` from its latched
 ``<controller>/settings`` (JSON in a ``std_msgs/String``). Waypoint files: the formats of
@@ -19,9 +24,10 @@ Joint names: ``--joints``, else the controller's ``joints`` from its latched
 column per joint, or YAML in the message's layout). ``--start-at`` sets ``header.stamp``
 in seconds on the clock of the joint-state stamps (0 = start when it arrives).
 
-Exit status: 0 succeeded; 1 aborted, refused or replaced (the reason is printed); 2 bad
-arguments or a bad waypoint file; 3 timeout (no controller, no settings, or no outcome in
-time); 130 interrupted (Ctrl-C: the goal, once sent, is not cancelled).
+Exit status: 0 succeeded; 1 aborted, refused (rejected), replaced (preempted) or canceled
+(the reason is printed); 2 bad arguments or a bad waypoint file; 3 timeout (no controller,
+no settings, or no outcome in time); 130 interrupted (Ctrl-C: an action goal is cancelled,
+the arm holds where the reference was; a ``--topic`` goal, once sent, goes on).
 
 The parsing of the arguments into a goal and of a status message into an outcome are plain
 functions (no rclpy); :func:`_send` talks to ROS through
@@ -60,6 +66,7 @@ EXIT_INTERRUPTED = 130  # SIGINT, as shells report it
 DEFAULT_CONTROLLER = '/' + topics.CONTROLLER_NODE
 # The controller node's private (~/) topics, relative to the node.
 TRAJECTORY_TOPIC = topics.JOINT_TRAJECTORY.removeprefix('~/')
+ACTION_NAME = topics.FOLLOW_JOINT_TRAJECTORY.removeprefix('~/')
 STATUS_TOPIC = topics.TRAJECTORY_STATUS.removeprefix('~/')
 SETTINGS_TOPIC = topics.SETTINGS.removeprefix('~/')
 # Process start of the controller aside, discovery takes 0.3-3 s on the test machines
@@ -96,6 +103,9 @@ def build_parser() -> argparse.ArgumentParser:
                              'stamps; 0 = start when it arrives (default)')
     parser.add_argument('--controller', default=DEFAULT_CONTROLLER, metavar='NODE',
                         help=f'the controller node (default {DEFAULT_CONTROLLER})')
+    parser.add_argument('--topic', action='store_true',
+                        help='publish on <controller>/joint_trajectory instead of sending a '
+                             'FollowJointTrajectory action goal')
     parser.add_argument('--timeout', type=float, metavar='SECONDS',
                         help=f'give up after this long in all (default: {DISCOVERY_TIMEOUT_S:g} '
                              f's + the time until the last point + {OUTCOME_MARGIN_S:g} s)')
@@ -110,7 +120,8 @@ def controller_topics(controller: str) -> dict[str, str]:
                          f'{controller!r}')
     name = '/' + name.strip('/')
     return {'trajectory': f'{name}/{TRAJECTORY_TOPIC}', 'status': f'{name}/{STATUS_TOPIC}',
-            'settings': f'{name}/{SETTINGS_TOPIC}', 'node': name}
+            'settings': f'{name}/{SETTINGS_TOPIC}', 'action': f'{name}/{ACTION_NAME}',
+            'node': name}
 
 
 def split_names(values) -> tuple:
@@ -280,6 +291,30 @@ def status_outcome(status, token: str) -> GoalOutcome | None:
     return GoalOutcome(outcome, (reason or '').strip(), values.get('goal_id', ''))
 
 
+# action status (action_msgs/GoalStatus) -> what became of the goal
+_ACTION_OUTCOMES = {4: Outcome.SUCCEEDED, 5: Outcome.CANCELED, 6: Outcome.ABORTED}
+_ERROR_NAMES = {0: 'SUCCESSFUL', -1: 'INVALID_GOAL', -2: 'INVALID_JOINTS',
+                -3: 'OLD_HEADER_TIMESTAMP', -4: 'PATH_TOLERANCE_VIOLATED',
+                -5: 'GOAL_TOLERANCE_VIOLATED'}
+
+
+def action_outcome(status: int, error_code: int, error_string: str) -> GoalOutcome:
+    """What an action result says: the goal's final status decides (as MoveIt judges a
+    goal), the error code and string are the reason."""
+    outcome = _ACTION_OUTCOMES.get(int(status), Outcome.ABORTED)
+    code = _ERROR_NAMES.get(int(error_code), str(error_code))
+    reason = error_string if outcome is Outcome.SUCCEEDED else f'{code}: {error_string}'
+    return GoalOutcome(outcome, reason)
+
+
+def action_goal(goal: TrajectoryGoal, token: str):
+    """The FollowJointTrajectory goal of ``goal``: its trajectory, no tolerances of its own
+    (the controller's apply, as for a goal from MoveIt)."""
+    from control_msgs.action import FollowJointTrajectory
+
+    return FollowJointTrajectory.Goal(trajectory=trajectory_message(goal, token))
+
+
 # --- ROS (through anat_control.nodes.trajectory_client) --------------------------------------
 def _send(options: argparse.Namespace, goal: TrajectoryGoal | None, started: float) -> int:
     from ..nodes.trajectory_client import TrajectoryClient
@@ -307,18 +342,9 @@ def _send(options: argparse.Namespace, goal: TrajectoryGoal | None, started: flo
         deadline = started + timeout
 
         outcomes = []
-
-        def on_status(status):
-            try:
-                outcome = status_outcome(status, token)
-            except ValueError as error:
-                print(f'send_trajectory: {error}', file=sys.stderr)
-                return
-            if outcome is not None:
-                print(str(outcome), flush=True)
-                outcomes.append(outcome)
-
-        if not client.connect(on_status, deadline):
+        if not options.topic:
+            return _send_action(client, names, goal, token, outcomes, timeout, deadline)
+        if not client.connect(outcomes_printer(outcomes, token), deadline):
             print(f'send_trajectory: no controller on {names["trajectory"]} and '
                   f'{names["status"]} within {timeout:.1f} s', file=sys.stderr)
             return EXIT_TIMEOUT
@@ -336,6 +362,59 @@ def _send(options: argparse.Namespace, goal: TrajectoryGoal | None, started: flo
         return EXIT_INTERRUPTED
     finally:
         client.close()
+
+
+def outcomes_printer(outcomes: list, token: str):
+    """A status callback that prints and keeps (in ``outcomes``) this goal's outcomes."""
+    def on_status(status):
+        try:
+            outcome = status_outcome(status, token)
+        except ValueError as error:
+            print(f'send_trajectory: {error}', file=sys.stderr)
+            return
+        if outcome is not None:
+            print(str(outcome), flush=True)
+            outcomes.append(outcome)
+    return on_status
+
+
+def _send_action(client, names, goal, token, outcomes, timeout, deadline) -> int:
+    """Send the goal as a FollowJointTrajectory action goal and wait for its result."""
+    if not client.connect(outcomes_printer(outcomes, token), deadline, action=True):
+        print(f'send_trajectory: no action server {names["action"]} (or no '
+              f'{names["status"]}) within {timeout:.1f} s', file=sys.stderr)
+        return EXIT_TIMEOUT
+    handle = client.send_goal(action_goal(goal, token), deadline)
+    if handle is None:
+        print(f'send_trajectory: no answer to the goal within {timeout:.1f} s',
+              file=sys.stderr)
+        return EXIT_TIMEOUT
+    if not handle.accepted:  # the reason comes on the status topic
+        client.wait(lambda: any(o.final for o in outcomes), min(deadline,
+                                                                time.monotonic() + 2.0))
+        if not outcomes:
+            print('refused (rejected by the controller; no reason heard)', flush=True)
+        return EXIT_FAILED
+    print(f'sent {len(goal.points)} point(s) for {list(goal.joint_names)} to '
+          f'{names["action"]} (token {token})', flush=True)
+    try:
+        result = client.result(handle, deadline)
+    except KeyboardInterrupt:
+        grace = time.monotonic() + 5.0
+        client.cancel(handle, grace)
+        result = client.result(handle, grace)
+        print('send_trajectory: interrupted; the goal was '
+              + ('cancelled' if result is not None and result.status == 5 else
+                 'asked to cancel'), file=sys.stderr)
+        return EXIT_INTERRUPTED
+    if result is None:
+        print(f'send_trajectory: timeout after {timeout:.1f} s (accepted, not finished)',
+              file=sys.stderr)
+        return EXIT_TIMEOUT
+    outcome = action_outcome(result.status, result.result.error_code,
+                             result.result.error_string)
+    print(f'result: {outcome}', flush=True)
+    return outcome.exit_code
 
 
 def main(argv=None) -> int:
