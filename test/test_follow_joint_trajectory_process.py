@@ -15,9 +15,11 @@ Waits are on conditions (a result, a number of states) with timeouts, never a fi
 """
 from __future__ import annotations
 
+import json
 import math
 import subprocess
 import sys
+import time
 
 from action_msgs.msg import GoalStatus
 from control_msgs.action import FollowJointTrajectory
@@ -319,3 +321,115 @@ def test_the_recorder_records_controller_state_and_the_bag_reads_it(nodes):
                                rtol=0, atol=1e-15)
     trace = trace_from_bag(contents)
     np.testing.assert_array_equal(state['output.effort'], trace.tau)
+
+
+# --- MoveIt's patterns: a stream of short goals, and a flood of bad ones ----------------------
+STREAM_RATE_HZ = 10.0
+STREAM_S = 10.0          # the issue's 30 s is bench/bench_action_stream.py's
+HOLD_S = 3.0             # the same run without the action, before the stream
+STEP_LIMIT = 0.01        # rad per 10 ms sample (1 rad/s): far above the stream's, a jump is not
+EFFORT_LIMITS = np.array([10.0, 25.0, 10.0])  # config/arms/anat3.yaml
+
+
+def stream_goal(client, t_s, q_now, q0):
+    """A short goal from the current desired state towards a slowly moving target (as a
+    planner replanning at 10 Hz would send), ending at rest."""
+    def target(t):
+        return q0 + 0.1 * np.sin(2 * math.pi * t / 5.0 + np.arange(3))
+    velocity = (target(t_s + 0.6) - target(t_s)) / 0.6
+    return client.goal(JOINTS, [(0.0, q_now, 0 * q_now), (0.3, target(t_s + 0.3), velocity),
+                                (0.6, target(t_s + 0.6), 0 * q_now)])
+
+
+def run_stream(nodes, client, tmp_path, stream_s: float):
+    """Hold for HOLD_S, then goals at STREAM_RATE_HZ for ``stream_s``, each preempting the
+    last; returns (handles, profile of the processing times (µs), states, stamp of the
+    first goal)."""
+    profile = tmp_path / 'profile.json'
+    controller = nodes.node('controller', 'controller', 'reference:=trajectory',
+                            f'profile_output:={profile}')
+    client.wait_subscribed([controller])
+    plant = nodes.node('plant', 'plant', *PLANT)
+    watch = [controller, plant]
+    wait_until(lambda: len(client.records('state')) >= HOLD_S * 100, START_TIMEOUT_S + HOLD_S,
+               'the hold before the stream', watch=watch)
+    held_states = len(client.records('state'))
+    q0 = current(client)
+    first_stamp = client.records('state')[-1]['stamp']
+    handles = []
+    start = time.monotonic()
+    for k in range(int(stream_s * STREAM_RATE_HZ)):
+        wait_until(lambda k=k: time.monotonic() >= start + k / STREAM_RATE_HZ, 5.0,
+                   'the next goal time', watch=watch)
+        goal = stream_goal(client, k / STREAM_RATE_HZ, current(client), q0)
+        handles.append(client.send_goal(goal, watch))
+    results = [client.result(handle, watch) for handle in handles]
+    assert controller.stop() == 0, controller.tail()
+    processing = np.array(json.loads(profile.read_text())['processing_us'])
+    return handles, results, processing, held_states, first_stamp
+
+
+def test_a_stream_of_preempting_goals_is_followed_without_a_jump(nodes, client, tmp_path):
+    handles, results, processing, held_states, first_stamp = run_stream(
+        nodes, client, tmp_path, STREAM_S)
+    assert all(handle.accepted for handle in handles)
+    statuses = [(status, code) for status, code, _ in results]
+    preempted = (GoalStatus.STATUS_ABORTED, FollowJointTrajectory.Result.INVALID_GOAL)
+    assert statuses[:-1] == [preempted] * (len(handles) - 1), statuses
+    assert all('preempted' in text for _, _, text in results[:-1])
+    assert statuses[-1] == (GoalStatus.STATUS_SUCCEEDED, FollowJointTrajectory.Result.SUCCESSFUL)
+    run = client.states(first_stamp)
+    steps = np.abs(np.diff(run['q_d'], axis=0)).max()
+    print(f'stream: {len(handles)} goals, largest |Δq_d| {steps:.3g} rad per sample, largest '
+          f'|ε| {np.abs(run["error"]).max():.3g} rad, largest |τ|/limit '
+          f'{(np.abs(run["tau"]) / EFFORT_LIMITS).max():.2f}')
+    assert steps <= STEP_LIMIT
+    assert np.isfinite(run['tau']).all()
+    assert np.all(np.abs(run['tau']) < EFFORT_LIMITS)
+    hold_p99 = np.percentile(processing[held_states // 2:held_states], 99)
+    stream_p99 = np.percentile(processing[held_states:], 99)
+    print(f'processing per state: p50 {np.median(processing[:held_states]):.0f} µs holding, '
+          f'{np.median(processing[held_states:]):.0f} µs with a goal; p99 {hold_p99:.0f} / '
+          f'{stream_p99:.0f} µs ({stream_p99 / hold_p99:.2f}x)')
+    # A machine shared with other jobs: the issue's 1.2x is what bench_action_stream reports;
+    # this bounds a slowdown of the loop by the action at 2x.
+    assert stream_p99 <= 2.0 * hold_p99 + 100.0
+
+
+MALFORMED = [
+    ('unknown joint', lambda q: ((*JOINTS[:2], 'joint9'), [(1.0, q, 0 * q)])),
+    ('not finite', lambda q: (JOINTS, [(1.0, (q[0], math.nan, q[2]), 0 * q)])),
+    ('not increasing', lambda q: (JOINTS, [(1.0, q, 0 * q), (1.0, q, 0 * q)])),
+    ('moving at the end', lambda q: (JOINTS, [(1.0, q, (0.0, 0.5, 0.0))])),
+    ('no points', lambda q: (JOINTS, [])),
+]
+
+
+def test_a_flood_of_malformed_goals_does_not_disturb_a_running_goal(nodes, client):
+    controller, plant, joints = start(nodes, client, 'anat3')
+    watch = [controller, plant]
+    q0 = current(client)
+    offsets = np.array(OFFSETS['anat3'])
+    good = client.send_goal(client.goal(joints, three_points(q0, offsets, 3.0),
+                                        client_id='good'), watch)
+    assert good.accepted
+    start_ns = int(wait_status(client, 'good', 'accepted', watch)['stamp_ns'])
+    refused = 0
+    for k in range(50):
+        what, make = MALFORMED[k % len(MALFORMED)]
+        names, points = make(q0)
+        handle = client.send_goal(client.goal(names, points, client_id=f'bad-{k}'), watch)
+        assert not handle.accepted, what
+        refused += 1
+    status, code, text = client.result(good, watch)
+    assert (status, code) == (GoalStatus.STATUS_SUCCEEDED,
+                              FollowJointTrajectory.Result.SUCCESSFUL), text
+    wait_until(lambda: len(client.records('status')) and all(
+        client.status_of(f'bad-{k}', 'refused') for k in range(50)), 15.0,
+        'every refusal on ~/trajectory_status', watch=watch)
+    run = client.states(start_ns)
+    assert np.abs(np.diff(run['q_d'], axis=0)).max() <= STEP_LIMIT
+    rms = np.sqrt(np.mean(run['error'] ** 2, axis=0))
+    print(f'flood: {refused} malformed goals rejected during the good one; its RMS |ε| {rms}')
+    assert np.all(rms <= TRACKING_RMS)
+    assert controller.stop() == 0, controller.tail()
