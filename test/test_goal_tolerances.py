@@ -145,3 +145,65 @@ def test_the_codes_are_control_msgs_own():
     for name in ('SUCCESSFUL', 'INVALID_GOAL', 'INVALID_JOINTS', 'OLD_HEADER_TIMESTAMP',
                  'PATH_TOLERANCE_VIOLATED', 'GOAL_TOLERANCE_VIOLATED'):
         assert getattr(action_results, name) == getattr(result, name), name
+
+
+# --- JTC's parameters: interpolation_method, cmd_timeout, continuous joints ---------------------
+def test_interpolation_none_holds_each_point_from_its_time_on():
+    follower = held(interpolation_method='none')
+    follower.submit(cubic_goal(), T0)
+    samples, statuses = run(follower, T0, T0 + 4 * S)
+    by_time = {(stamp - T0) / S: sample for stamp, sample in samples}
+    np.testing.assert_array_equal(by_time[0.5].q_d, Q0)           # the start until 1 s
+    np.testing.assert_array_equal(by_time[1.0].q_d, [0.5] * 3)    # then point 1 as given
+    np.testing.assert_array_equal(by_time[1.0].dq_d, [0.4] * 3)
+    np.testing.assert_array_equal(by_time[2.5].q_d, [0.2] * 3)
+    np.testing.assert_array_equal(by_time[3.5].q_d, [-0.1] * 3)
+    assert not by_time[3.5].dq_d.any()
+    assert [s.outcome for s in statuses] == [Outcome.SUCCEEDED]
+
+
+def test_cmd_timeout_ends_a_goal_that_never_meets_its_tolerance():
+    follower = held(goal_tolerance=0.01, goal_time=0.0, cmd_timeout=1.0)
+    follower.submit(cubic_goal(), T0)
+    _, statuses = run(follower, T0, T0 + 6 * S, offset=off(2, 0.05, T0 + 2 * S))
+    assert [(s.outcome, s.cause) for s in statuses] == [(Outcome.ABORTED, CAUSE_GOAL)]
+    assert statuses[0].stamp_ns == T0 + 4010 * MS and 'cmd_timeout' in statuses[0].reason
+    with pytest.raises(ValueError, match='longer than goal_time'):
+        held(goal_time=2.0, cmd_timeout=1.0)
+
+
+def test_a_continuous_joint_takes_the_short_way_and_its_error_is_wrapped():
+    q0 = np.array([0.1, -0.2, 3.0])
+    follower = held(q0=q0, continuous_joints=('j3',), path_tolerance=0.05)
+    follower.submit(TrajectoryGoal(J3, [(1.0, (0.1, -0.2, -3.0))]), T0)
+    samples, _ = run(follower, T0, T0 + 500 * MS)
+    # -3.0 is 0.28 rad ahead across π, not 6 rad back
+    end = follower.desired(T0 + S)[0]
+    assert end[2] == pytest.approx(-3.0 + 2 * np.pi)
+    assert all(3.0 <= s.q_d[2] <= end[2] + 1e-12 for _, s in samples)
+    # the driver reports the angle wrapped into [-π, π): no path violation
+    _, statuses = run(follower, T0 + 510 * MS, T0 + 2 * S,
+                      offset=lambda stamp: np.array([0.0, 0.0, -2 * np.pi]))
+    assert [s.outcome for s in statuses] == [Outcome.SUCCEEDED]
+    with pytest.raises(ValueError, match='not among the joints'):
+        held(continuous_joints=('wrist',))
+
+
+def test_the_core_gives_the_law_the_wrapped_error_of_a_continuous_joint():
+    from test_controller_core import EFFORT, state
+
+    from anat_control.control import ControllerCore
+    from anat_control.reference.trajectory import TrajectorySettings
+
+    near_pi = np.array([0.6, -0.4, np.pi - 0.001])
+    cores = {}
+    for continuous in ((), ('j3',)):
+        core = ControllerCore(J3, reference='trajectory', trajectory_settings=TrajectorySettings(
+            J3, continuous_joints=continuous))
+        state(core, 0, q=near_pi, effort=EFFORT)
+        # the driver wraps the angle: just past π it reports -π + 0.001
+        cores[continuous] = state(core, 1, q=near_pi + [0.0, 0.0, 0.002 - 2 * np.pi])
+    wrapped, raw = cores[('j3',)], cores[()]
+    assert abs(wrapped.error_q[2]) == pytest.approx(0.002)
+    assert abs(raw.error_q[2]) > 6.0  # without it, a 2π error
+    assert np.all(np.isfinite(wrapped.tau))

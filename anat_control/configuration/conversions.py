@@ -395,7 +395,10 @@ def controller_trajectory_settings(values: Mapping, joints) -> TrajectorySetting
                 per_joint_list('start_tolerance', merged['start_tolerance'], n)),
             allow_partial_joints_goal=merged['allow_partial_joints_goal'],
             allow_nonzero_velocity_at_trajectory_end=merged[
-                'allow_nonzero_velocity_at_trajectory_end'])
+                'allow_nonzero_velocity_at_trajectory_end'],
+            interpolation_method=merged['interpolation_method'],
+            cmd_timeout=merged['cmd_timeout'],
+            continuous_joints=tuple(j for j in merged['continuous_joints'] if j))
     except ValueError as error:
         text = str(error)
         raise ValueError(text if text.startswith('parameter') else

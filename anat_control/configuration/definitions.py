@@ -191,6 +191,17 @@ TRAJECTORY_PARAMETERS = (
     Param('allow_nonzero_velocity_at_trajectory_end', 'bool', False,
           'trajectory: accept goals whose last point has a non-zero velocity or acceleration; '
           "as JTC's", read_only=False),
+    Param('interpolation_method', 'str', 'splines',
+          "trajectory: JTC's: splines (linear, cubic or quintic segments, by what the points "
+          "give) or none (each point's values from its time on: steps)",
+          choices=('splines', 'none'), read_only=False),
+    Param('cmd_timeout', 'float', 0.0,
+          "trajectory: JTC's: a goal not finished this long after its last point is aborted "
+          'and the arm holds (s); must exceed goal_time; 0 = never', read_only=False,
+          **_NONNEG),
+    Param('continuous_joints', 'str_list', ('',),
+          'trajectory: joints that turn without limit (angles wrap at ±π: goals take the short '
+          "way, errors are wrapped); JTC reads them from the URDF; [''] = none"),
 )
 TRAJECTORY_PARAMETER_NAMES = tuple(p.name for p in TRAJECTORY_PARAMETERS)
 

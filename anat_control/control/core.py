@@ -120,6 +120,7 @@ from ..reference.trajectory import (
     TrajectoryFollower,
     TrajectoryGoal,
     TrajectorySettings,
+    near,
 )
 from .joint_map import JointMap, JointStateError, _as_array
 from .stamp_clock import StampClock
@@ -563,6 +564,7 @@ class ControllerCore:
             if self.mode == 'trajectory':
                 sample = self._follower.update(stamp_ns, q, dq)
                 q_d, dq_d, ddq_d = sample.q_d, sample.dq_d, sample.ddq_d
+                q = near(q, q_d, self._follower.continuous)  # wrapped error, continuous joints
                 goal_id, statuses = sample.goal_id, sample.statuses
             elif hold is not None:  # hold mode, or a generated mode held after a stop
                 q_d, dq_d, ddq_d, _ = hold.evaluate(t)

@@ -99,6 +99,7 @@ from . import Hold
 NS_PER_S = 1_000_000_000
 # JTC calls a final velocity zero up to the float32 epsilon (std::numeric_limits<float>).
 NONZERO_AT_END = float(np.finfo(np.float32).eps)
+INTERPOLATION_METHODS = ('splines', 'none')
 VELOCITY_SUFFIX = '/velocity'
 ACCELERATION_SUFFIX = '/acceleration'
 TIME_COLUMN = 'time_from_start'
@@ -322,6 +323,14 @@ class TrajectorySettings:
     start_tolerance : largest distance of a first point at ``time_from_start`` 0 from the
         desired position (rad); ``inf`` = any.
     allow_partial_joints_goal, allow_nonzero_velocity_at_trajectory_end : as JTC's.
+    interpolation_method : ``'splines'`` (JTC's default) or ``'none'``: the desired state
+        is the start's until the first point's time, then each point's as given (steps).
+    cmd_timeout : JTC's: a goal still unfinished this long after its last point (s) is
+        aborted and the arm holds the measured position; 0 = never. Must exceed ``goal_time``
+        when both are set.
+    continuous_joints : the joints that turn without limit (angles that wrap at ±π): a goal
+        takes the short way to each point and errors are wrapped (JTC reads them from the
+        URDF's ``continuous`` joints).
 
     Tolerances of 0 are not checked.
     """
@@ -336,6 +345,9 @@ class TrajectorySettings:
     start_tolerance: object = 0.01
     allow_partial_joints_goal: bool = False
     allow_nonzero_velocity_at_trajectory_end: bool = False
+    interpolation_method: str = 'splines'
+    cmd_timeout: float = 0.0
+    continuous_joints: tuple = ()
 
     def __post_init__(self):
         joints = tuple(self.joints)
@@ -360,6 +372,42 @@ class TrajectorySettings:
         object.__setattr__(self, 'allow_partial_joints_goal', bool(self.allow_partial_joints_goal))
         object.__setattr__(self, 'allow_nonzero_velocity_at_trajectory_end',
                            bool(self.allow_nonzero_velocity_at_trajectory_end))
+        if self.interpolation_method not in INTERPOLATION_METHODS:
+            raise ValueError(f'interpolation_method must be one of {INTERPOLATION_METHODS}, '
+                             f'got {self.interpolation_method!r}')
+        cmd_timeout = float(self.cmd_timeout)
+        if math.isnan(cmd_timeout) or cmd_timeout < 0:
+            raise ValueError(f'cmd_timeout must be >= 0, got {self.cmd_timeout!r}')
+        if 0 < cmd_timeout <= self.goal_time:
+            raise ValueError(f'cmd_timeout ({cmd_timeout:g} s) must be longer than goal_time '
+                             f'({self.goal_time:g} s), or 0')
+        object.__setattr__(self, 'cmd_timeout', cmd_timeout)
+        continuous = tuple(self.continuous_joints)
+        unknown = [j for j in continuous if j not in joints]
+        if unknown:
+            raise ValueError(f'continuous_joints {unknown} are not among the joints '
+                             f'{list(joints)}')
+        object.__setattr__(self, 'continuous_joints', continuous)
+
+    @property
+    def continuous_mask(self) -> np.ndarray:
+        """True for each continuous joint, in ``joints`` order."""
+        return np.array([j in self.continuous_joints for j in self.joints], dtype=bool)
+
+
+def wrap_angle(angle):
+    """Angles in [-π, π) (the shortest way of a difference of two angles)."""
+    return np.mod(np.asarray(angle, dtype=float) + math.pi, 2 * math.pi) - math.pi
+
+
+def near(q, q_d, continuous: np.ndarray):
+    """``q`` with each continuous joint's angle moved by whole turns to lie within π of
+    ``q_d`` (its other joints as they are): the measured angle in the reference's frame, so
+    that q − q_d is the wrapped error."""
+    q = np.asarray(q, dtype=float)
+    if not continuous.any():
+        return q
+    return np.where(continuous, q_d + wrap_angle(q - q_d), q)
 
 
 # --- the spline ----------------------------------------------------------------------------
@@ -512,6 +560,29 @@ class SplineTrajectory:
 
 
 # --- the follower --------------------------------------------------------------------------
+class HeldPoints:
+    """interpolation_method ``none`` (JTC's): the first knot's state until the next knot's
+    time, then each knot's positions, velocities and accelerations as given, held until the
+    next one (no interpolation, no derivative deduced)."""
+
+    def __init__(self, times, positions, velocities, accelerations):
+        self._times = np.asarray(times, dtype=float)
+        self._p, self._v, self._a = (np.asarray(x, dtype=float) for x in
+                                     (positions, velocities, accelerations))
+
+    @property
+    def n_joints(self) -> int:
+        return self._p.shape[1]
+
+    def evaluate(self, t: float):
+        k = max(int(np.searchsorted(self._times, t, side='right')) - 1, 0)
+        if k == len(self._times) - 1:  # after the last point: held at rest, as the splines
+            zero = np.zeros(self.n_joints)
+            return self._p[k].copy(), zero, zero.copy(), zero.copy()
+        return (self._p[k].copy(), self._v[k].copy(), self._a[k].copy(),
+                np.zeros(self.n_joints))
+
+
 class Outcome(enum.Enum):
     """What became of a goal. ``ACCEPTED`` is the only one that is not final."""
 
@@ -642,6 +713,7 @@ class TrajectoryFollower:
         self._path = np.array(settings.path_tolerance)
         self._goal = np.array(settings.goal_tolerance)
         self._start = np.array(settings.start_tolerance)
+        self._continuous = settings.continuous_mask
 
     # --- what it holds ---------------------------------------------------------------------
     @property
@@ -656,6 +728,11 @@ class TrajectoryFollower:
     def reference(self):
         """The reference now followed (a ``Hold`` or a :class:`SplineTrajectory`), or None."""
         return self._reference
+
+    @property
+    def continuous(self) -> np.ndarray:
+        """True for each continuous joint (angles that wrap), in ``joints`` order."""
+        return self._continuous
 
     @property
     def active_goal_id(self) -> int | None:
@@ -776,7 +853,8 @@ class TrajectoryFollower:
                     statuses += self._drop_pending(
                         stamp_ns, f'dropped: goal {verdict.goal_id} before it was aborted')
                     # hold the measured position, as JTC's set_hold_position
-                    self._reference, self._reference_ns = self._make_hold(q), stamp_ns
+                    self._reference, self._reference_ns = self._make_hold(
+                        near(q, desired[0], self._continuous)), stamp_ns
                     desired = self.desired(stamp_ns)
         return FollowerSample(*desired, self.active_goal_id, tuple(statuses))
 
@@ -876,6 +954,15 @@ class TrajectoryFollower:
                 f'{now_ns} ns', CAUSE_OLD_STAMP)
         anchor_ns = max(start_ns, now_ns)
         kept = [k for k, offset in enumerate(offsets_ns) if start_ns + offset > anchor_ns]
+        continuous = self._continuous[index]
+        if continuous.any():  # the short way: each point within π of the one before
+            previous = self.desired(anchor_ns)[0][index]
+            unwrapped = []
+            for point in goal.points:
+                p = near(point.positions, previous, continuous)
+                unwrapped.append(replace(point, positions=tuple(p)))
+                previous = p
+            goal = replace(goal, points=tuple(unwrapped))
         if start_ns + offsets_ns[0] == anchor_ns:
             # A first point at the start time: the spline starts from the desired state then,
             # which must be near the point (JTC would jump to the point).
@@ -942,10 +1029,13 @@ class TrajectoryFollower:
         velocities[0], accelerations[0] = dq_a, ddq_a
         velocities[1:, index] = prepared.velocities
         accelerations[1:, index] = prepared.accelerations
-        self._reference = SplineTrajectory.from_arrays(
-            np.concatenate(([0.0], prepared.offsets_s)), positions,
-            velocities, np.concatenate(([True], prepared.has_velocity)),
-            accelerations, np.concatenate(([True], prepared.has_acceleration)))
+        times = np.concatenate(([0.0], prepared.offsets_s))
+        if self.settings.interpolation_method == 'none':
+            self._reference = HeldPoints(times, positions, velocities, accelerations)
+        else:
+            self._reference = SplineTrajectory.from_arrays(
+                times, positions, velocities, np.concatenate(([True], prepared.has_velocity)),
+                accelerations, np.concatenate(([True], prepared.has_acceleration)))
         self._reference_ns = prepared.anchor_ns
         self._running = _Running(prepared.goal_id, prepared.end_ns, prepared.limits)
         self._pending = None
@@ -955,7 +1045,7 @@ class TrajectoryFollower:
         """JTC's tolerance checks on one sample; a final status, or None to go on."""
         running, limits = self._running, self._running.limits
         q_d, dq_d = desired[0], desired[1]
-        error = np.abs(q - q_d)
+        error = np.abs(near(q, q_d, self._continuous) - q_d)
         names = self.joints
         moving = stamp_ns < running.end_ns
         if moving or running.first_sample:
@@ -980,6 +1070,13 @@ class TrajectoryFollower:
             return GoalStatus(running.goal_id, Outcome.SUCCEEDED,
                               f'goal reached: largest |ε| {error.max():.3g} rad', stamp_ns)
         late = (stamp_ns - running.end_ns) / NS_PER_S
+        cmd_timeout = self.settings.cmd_timeout
+        if 0 < cmd_timeout < late:
+            self._running = None
+            return GoalStatus(running.goal_id, Outcome.ABORTED,
+                              f'cmd_timeout: not finished {cmd_timeout:g} s after its last '
+                              'point (' + _describe(names, error, goal, '|ε|', 'rad') + ')',
+                              stamp_ns, CAUSE_GOAL)
         goal_time = self.settings.goal_time if limits.goal_time is None else limits.goal_time
         if goal_time > 0 and late > goal_time:
             self._running = None
