@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import subprocess
 import sys
 import time
@@ -325,7 +326,8 @@ def test_the_recorder_records_controller_state_and_the_bag_reads_it(nodes):
 
 # --- MoveIt's patterns: a stream of short goals, and a flood of bad ones ----------------------
 STREAM_RATE_HZ = 10.0
-STREAM_S = 10.0          # the 30 s is bench/bench_action_stream.py's
+# 10 s here; ANAT_STREAM_S=30 makes it the 30 s benchmark (docs/ros.md)
+STREAM_S = float(os.environ.get('ANAT_STREAM_S', '10'))
 HOLD_S = 3.0             # the same run without the action, before the stream
 STEP_LIMIT = 0.01        # rad per 10 ms sample (1 rad/s): far above the stream's, a jump is not
 EFFORT_LIMITS = np.array([10.0, 25.0, 10.0])  # config/arms/anat3.yaml
