@@ -42,6 +42,11 @@ from anat_control import topics
 from anat_control.analysis.analyze import trace_from_bag
 from anat_control.bag.reader import read_bag
 from anat_control.paths import config_file
+from anat_control.reference.trajectory import (
+    TrajectoryFollower,
+    TrajectoryGoal,
+    TrajectorySettings,
+)
 from anat_control.topics import RECORDED_TOPICS
 
 TRACKING_RMS = 2e-3     # rad, the issue's bound on RMS |ε| of a 3-point goal
@@ -429,9 +434,14 @@ def test_a_flood_of_malformed_goals_does_not_disturb_a_running_goal(nodes, clien
     wait_until(lambda: len(client.records('status')) and all(
         client.status_of(f'bad-{k}', 'refused') for k in range(50)), 15.0,
         'every refusal on ~/trajectory_status', watch=watch)
+    # q_d is the good goal's alone: the follower fed only that goal gives the same samples
+    alone = TrajectoryFollower(TrajectorySettings(JOINTS))
+    alone.hold(q0, start_ns)
+    alone.submit(TrajectoryGoal(JOINTS, three_points(q0, offsets, 3.0)), start_ns)
     run = client.states(start_ns)
-    assert np.abs(np.diff(run['q_d'], axis=0)).max() <= STEP_LIMIT
-    rms = np.sqrt(np.mean(run['error'] ** 2, axis=0))
-    print(f'flood: {refused} malformed goals rejected during the good one; its RMS |ε| {rms}')
-    assert np.all(rms <= TRACKING_RMS)
+    expected = np.array([alone.update(stamp, q).q_d for stamp, q in zip(run['stamp'], run['q'],
+                                                                        strict=True)])
+    np.testing.assert_allclose(run['q_d'], expected, rtol=0, atol=1e-12)
+    print(f'flood: {refused} malformed goals rejected while the good one ran; its q_d is the '
+          f'good goal\'s alone ({len(expected)} states)')
     assert controller.stop() == 0, controller.tail()

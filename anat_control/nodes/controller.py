@@ -48,7 +48,6 @@ Publishes, stamped with the stamp of the state they answer:
   ``speed_scaling_factor`` 1.0;
 
 and, when something is decided,
-and, when something is decided,
 
 * ``~/trajectory_status`` (diagnostic_msgs/DiagnosticStatus, reliable, volatile, depth 100):
   one message per goal outcome (accepted, refused, succeeded, aborted, replaced):
@@ -139,13 +138,13 @@ from ..reference.trajectory import (
     GoalStatus,
     Outcome,
     TrajectoryGoal,
-    TrajectoryPoint,
     TrajectoryRefused,
 )
 from .conversions import (
     DIAGNOSTICS_DEPTH,
     STATUS_DEPTH,
     diagnostic_array,
+    points_from_message,
     qos_profile,
     stamp_to_ns,
 )
@@ -185,14 +184,6 @@ class ProcessingProfile:
 
     def microseconds(self) -> np.ndarray:
         return self._samples[:self.count] / 1e3
-
-
-def points_from_message(msg: JointTrajectory) -> tuple:
-    """The points of a JointTrajectory as the core's TrajectoryPoints (empty = not given)."""
-    return tuple(TrajectoryPoint(stamp_to_ns(p.time_from_start) / NS_PER_S, list(p.positions),
-                                 list(p.velocities) or None, list(p.accelerations) or None,
-                                 list(p.effort) or None)
-                 for p in msg.points)
 
 
 def goal_from_message(msg: JointTrajectory) -> TrajectoryGoal:
@@ -569,8 +560,6 @@ class ControllerNode(LifecycleNode):
             self.publish_refusal(str(refusal), client_id, goal_stamp_ns)
             return
         self.submit_goal(goal, client_id, goal_stamp_ns)
-
-    points_of = staticmethod(points_from_message)
 
     def submit_goal(self, goal: TrajectoryGoal, client_id: str, goal_stamp_ns: int) -> GoalStatus:
         """A goal (of the topic or the action) to the core; its status published."""

@@ -11,6 +11,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from ..control.diagnostics import DiagnosticReport
 from ..control.qos import QosDescription
+from ..reference.trajectory import TrajectoryPoint
 
 NS_PER_S = 1_000_000_000
 #: /diagnostics publisher depth (ros2 diagnostic_updater's default is 1; a few reports kept
@@ -42,6 +43,15 @@ def qos_profile(description: QosDescription) -> QoSProfile:
 def stamp_to_ns(stamp) -> int:
     """A builtin_interfaces Time (or Duration) as integer nanoseconds."""
     return stamp.sec * NS_PER_S + stamp.nanosec
+
+
+def points_from_message(msg) -> tuple:
+    """The points of a trajectory_msgs/JointTrajectory as the core's TrajectoryPoints (an
+    empty field = not given)."""
+    return tuple(TrajectoryPoint(stamp_to_ns(p.time_from_start) / NS_PER_S, list(p.positions),
+                                 list(p.velocities) or None, list(p.accelerations) or None,
+                                 list(p.effort) or None)
+                 for p in msg.points)
 
 
 def diagnostic_status(report: DiagnosticReport) -> DiagnosticStatus:

@@ -26,7 +26,7 @@ from trajectory_msgs.msg import JointTrajectoryPoint
 from .. import topics
 from ..control.action_results import INVALID_GOAL, ActionResult, action_result
 from ..reference.trajectory import GoalStatus, TrajectoryGoal, TrajectoryRefused
-from .conversions import stamp_to_ns
+from .conversions import points_from_message, stamp_to_ns
 
 NS_PER_S = 1_000_000_000
 
@@ -88,7 +88,7 @@ class TrajectoryAction:
             node.publish_refusal('the controller is not active', client_id, stamp_ns)
             return GoalResponse.REJECT
         try:
-            trajectory_goal = goal_from_action(goal, node.points_of(goal.trajectory))
+            trajectory_goal = goal_from_action(goal, points_from_message(goal.trajectory))
         except TrajectoryRefused as refusal:
             node.publish_refusal(str(refusal), client_id, stamp_ns)
             return GoalResponse.REJECT
