@@ -195,6 +195,17 @@ TRAJECTORY_PARAMETERS = (
     Param('allow_nonzero_velocity_at_trajectory_end', 'bool', False,
           'trajectory: accept goals whose last point has a non-zero velocity or acceleration; '
           "as JTC's", read_only=False),
+    Param('interpolation_method', 'str', 'splines',
+          "trajectory: JTC's: splines (linear, cubic or quintic segments, by what the points "
+          "give) or none (each point's values from its time on: steps)",
+          choices=('splines', 'none'), read_only=False),
+    Param('cmd_timeout', 'float', 0.0,
+          "trajectory: JTC's: a goal not finished this long after its last point is aborted "
+          'and the arm holds (s); must exceed goal_time; 0 = never', read_only=False,
+          **_NONNEG),
+    Param('continuous_joints', 'str_list', ('',),
+          'trajectory: joints that turn without limit (angles wrap at ±π: goals take the short '
+          "way, errors are wrapped); JTC reads them from the URDF; [''] = none"),
 )
 TRAJECTORY_PARAMETER_NAMES = tuple(p.name for p in TRAJECTORY_PARAMETERS)
 
@@ -226,6 +237,9 @@ CONTROLLER_PARAMETERS = (
           'controllers wait for their spawner); bringup activates it'),
     Param('diagnostics_period_s', 'float', 1.0, 'publish a DiagnosticArray on /diagnostics '
           'this often (s); 0 = off', **_NONNEG),
+    Param('action_monitor_rate', 'float', 20.0, 'trajectory: feedback of a running '
+          "FollowJointTrajectory goal this often (Hz); JTC's", low=0.0, low_inclusive=False,
+          high=1000.0),
     Param('state_qos', 'str', 'best_effort', 'joint_states subscription: best_effort '
           '(matches any publisher) or reliable', choices=('best_effort', 'reliable')),
     Param('profile_output', 'str', '', 'write per-state processing times (JSON) to this '

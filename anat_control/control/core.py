@@ -120,6 +120,7 @@ from ..reference.trajectory import (
     TrajectoryFollower,
     TrajectoryGoal,
     TrajectorySettings,
+    near,
 )
 from .joint_map import JointMap, JointStateError, _as_array
 from .stamp_clock import StampClock
@@ -571,6 +572,7 @@ class ControllerCore:
             if self.mode == 'trajectory':
                 sample = self._follower.update(stamp_ns, q, dq)
                 q_d, dq_d, ddq_d = sample.q_d, sample.dq_d, sample.ddq_d
+                q = near(q, q_d, self._follower.continuous)  # wrapped error, continuous joints
                 goal_id, statuses = sample.goal_id, sample.statuses
             elif hold is not None:  # hold mode, or a generated mode held after a stop
                 q_d, dq_d, ddq_d, _ = hold.evaluate(t)
@@ -864,6 +866,16 @@ class ControllerCore:
             status = self._follower.submit(goal, now_ns)
         self._collect((status,))
         return status
+
+    def cancel_trajectory(self, goal_id: int) -> GoalStatus | None:
+        """Cancel a goal (the FollowJointTrajectory action's cancel): a running one holds the
+        desired position of the last state, a waiting one is dropped. Its ``CANCELED`` status
+        (also collected for :meth:`drain_statuses`), or None when it had already ended."""
+        if self._follower is None:
+            return None
+        statuses = self._follower.cancel(goal_id)
+        self._collect(statuses)
+        return statuses[0] if statuses else None
 
     def drain_statuses(self) -> list[GoalStatus]:
         """The goal statuses decided since the last call, oldest first (for the status topic)."""

@@ -42,11 +42,10 @@ Publishes, stamped with the stamp of the state they answer:
 * ``~/signals`` (sensor_msgs/JointState): ``position`` holds, for names ``tau/<joint>``,
   ``eps/<joint>``, ``sigma/<joint>``, ``S/<joint>``, ``h_hat/<joint>``, the torque sent, ε,
   σ (eq. 4), S (eq. 9) and the TDE estimate Ĥ (eq. 15);
-* ``~/controller_state`` (trajectory_msgs/JointTrajectory): ``joint_names`` = the joints,
-  ``points`` = [reference, feedback, error, output], as JTC's JointTrajectoryControllerState
-  lays them out (control_msgs is not available): reference q_d, q̇_d, q̈_d; feedback q, q̇;
-  error q_d − q, q̇_d − q̇ (JTC's sign; the law's ε of eq. (4) is q − q_d); output effort = the
-  torque sent;
+* ``~/controller_state`` (control_msgs/JointTrajectoryControllerState, JTC's): ``joint_names``
+  = the joints; ``reference`` q_d, q̇_d, q̈_d; ``feedback`` q, q̇; ``error`` q_d − q, q̇_d − q̇
+  (JTC's sign; the law's ε of eq. (4) is q − q_d); ``output`` effort = the torque sent;
+  ``speed_scaling_factor`` 1.0;
 
 and, when something is decided,
 
@@ -60,6 +59,13 @@ and, when something is decided,
 * ``~/settings`` (std_msgs/String, reliable, transient local, depth 1: latched): JSON of
   ``ControllerCore.settings()`` (law and every gain, M̄, limits, reference mode, trajectory
   limits and tolerances, timeouts), at start and after every accepted parameter change.
+
+Serves (from configure on)
+
+* ``~/follow_joint_trajectory`` (control_msgs/action/FollowJointTrajectory, JTC's action, what
+  MoveIt sends its goals to): :mod:`anat_control.nodes.trajectory_action`;
+* ``~/query_state`` (control_msgs/srv/QueryTrajectoryState): the desired state of the running
+  trajectory at a time on the state-stamp clock; ``success`` false when none runs;
 
 and, whatever the lifecycle state, ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, every
 ``diagnostics_period_s``, 1 s by default): one status ``anat_controller`` with the lifecycle
@@ -99,6 +105,8 @@ from __future__ import annotations
 import json
 import time
 
+from control_msgs.msg import JointTrajectoryControllerState
+from control_msgs.srv import QueryTrajectoryState
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
@@ -106,7 +114,7 @@ from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from trajectory_msgs.msg import JointTrajectory
 
 from .. import topics
 from ..configuration import (
@@ -130,18 +138,19 @@ from ..reference.trajectory import (
     GoalStatus,
     Outcome,
     TrajectoryGoal,
-    TrajectoryPoint,
     TrajectoryRefused,
 )
 from .conversions import (
     DIAGNOSTICS_DEPTH,
     STATUS_DEPTH,
     diagnostic_array,
+    points_from_message,
     qos_profile,
     stamp_to_ns,
 )
 from .params import ParameterError, declare
 from .runtime import run, take_waiting, wait_for_acks
+from .trajectory_action import TrajectoryAction
 
 CONTROLLER = NODE_PARAMETERS[topics.CONTROLLER_NODE]  # {name: Param}
 # Reliable KEEP_LAST histories: 3 s of answers at 1 kHz, so that a recorder stalled for a
@@ -155,7 +164,7 @@ TRAJECTORY_QUEUE_DEPTH = 10  # JTC's
 NS_PER_S = 1_000_000_000
 STATUS_LEVEL = {Outcome.ACCEPTED: DiagnosticStatus.OK, Outcome.SUCCEEDED: DiagnosticStatus.OK,
                 Outcome.REPLACED: DiagnosticStatus.WARN, Outcome.REFUSED: DiagnosticStatus.ERROR,
-                Outcome.ABORTED: DiagnosticStatus.ERROR}
+                Outcome.ABORTED: DiagnosticStatus.ERROR, Outcome.CANCELED: DiagnosticStatus.WARN}
 
 
 class ProcessingProfile:
@@ -185,11 +194,8 @@ def goal_from_message(msg: JointTrajectory) -> TrajectoryGoal:
     TrajectoryRefused
         For what cannot be a goal at all (the core's checks say the rest).
     """
-    points = [TrajectoryPoint(stamp_to_ns(p.time_from_start) / NS_PER_S, list(p.positions),
-                              list(p.velocities) or None, list(p.accelerations) or None,
-                              list(p.effort) or None)
-              for p in msg.points]
-    return TrajectoryGoal(tuple(msg.joint_names), tuple(points), stamp_to_ns(msg.header.stamp))
+    return TrajectoryGoal(tuple(msg.joint_names), points_from_message(msg),
+                          stamp_to_ns(msg.header.stamp))
 
 
 class ControllerNode(LifecycleNode):
@@ -204,6 +210,7 @@ class ControllerNode(LifecycleNode):
         self._commanding = False   # active: states are answered
         self._entities = []        # what configure made and cleanup destroys
         self._goals: dict[int, tuple[str, int]] = {}  # goal id -> (client id, goal stamp ns)
+        self._action: TrajectoryAction | None = None
         self._profile = ProcessingProfile(0)
         self._diagnostics = None
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
@@ -219,6 +226,11 @@ class ControllerNode(LifecycleNode):
             self.get_logger().info(
                 'unconfigured: waiting for the lifecycle services (configure, then activate; '
                 'or start with -p autostart:=true)')
+
+    @property
+    def commanding(self) -> bool:
+        """Active: states are answered and goals taken."""
+        return self._commanding
 
     @property
     def answered(self) -> int:
@@ -290,6 +302,7 @@ class ControllerNode(LifecycleNode):
         self._trajectory_values = {name: checked[name] for name in TRAJECTORY_PARAMETER_NAMES}
         self.state_qos = checked['state_qos']
         self.profile_output = checked['profile_output']
+        self._action_monitor_rate = checked['action_monitor_rate']
         self._profile = ProcessingProfile(PROFILE_SAMPLES if self.profile_output else 0)
         self._supervisor_seen = 0      # supervisor events already logged
         self._effort_warned = False
@@ -369,7 +382,7 @@ class ControllerNode(LifecycleNode):
         if stop is not None:
             self._command.data = stop.zero_command.tolist()
             self._command_pub.publish(self._command)
-            self._publish_statuses()
+            self.publish_statuses()
         self.get_logger().info('inactive: ' + ('sent one zero command, ' if stop else '')
                                + 'commanding no more')
         return TransitionCallbackReturn.SUCCESS
@@ -404,8 +417,10 @@ class ControllerNode(LifecycleNode):
         self._reference_pub = self.create_publisher(JointState, topics.REFERENCE,
                                                     PUBLISHER_DEPTH)
         self._signals_pub = self.create_publisher(JointState, topics.SIGNALS, PUBLISHER_DEPTH)
-        self._state_pub = self.create_publisher(JointTrajectory, topics.CONTROLLER_STATE,
-                                                PUBLISHER_DEPTH)
+        self._state_pub = self.create_publisher(JointTrajectoryControllerState,
+                                                topics.CONTROLLER_STATE, PUBLISHER_DEPTH)
+        query = self.create_service(QueryTrajectoryState, topics.QUERY_STATE,
+                                    self._on_query_state)
         self._status_pub = self.create_publisher(
             DiagnosticStatus, topics.TRAJECTORY_STATUS,
             QoSProfile(depth=STATUS_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
@@ -417,17 +432,18 @@ class ControllerNode(LifecycleNode):
         timeout = self.core.state_timeout_s
         timer = self.create_timer(min(0.05, timeout / 4) if timeout > 0 else 1.0,
                                   self._on_timer)
+        self._action = TrajectoryAction(self, self._action_monitor_rate)
         self._entities = [('subscription', self._state_sub), ('subscription', trajectory_sub),
                           *(('publisher', pub) for pub in self._publishers_of_answers()),
                           ('publisher', self._status_pub), ('publisher', self._settings_pub),
-                          ('timer', timer)]
+                          ('timer', timer), ('service', query)]
         # The messages of every cycle, built once (publish serialises them at once): a new
         # JointTrajectory of 4 points per state cost more than the law itself.
         self._command = Float64MultiArray()
         self._reference = JointState(name=list(self.joints))
         self._signals = JointState(name=[f'{s}/{j}' for s in SIGNALS for j in self.joints])
-        self._state = JointTrajectory(joint_names=list(self.joints),
-                                      points=[JointTrajectoryPoint() for _ in range(4)])
+        self._state = JointTrajectoryControllerState(joint_names=list(self.joints),
+                                                     speed_scaling_factor=1.0)
 
     def _publishers_of_answers(self):
         return [self._command_pub, self._reference_pub, self._signals_pub, self._state_pub]
@@ -435,6 +451,9 @@ class ControllerNode(LifecycleNode):
     def _destroy_entities(self):
         if self._entities:  # let subscribers acknowledge what was sent before it goes
             wait_for_acks([e for kind, e in self._entities if kind == 'publisher'], 1.0)
+        if self._action is not None:
+            self._action.close('the controller was cleaned up')
+            self._action = None
         for kind, entity in self._entities:
             getattr(self, f'destroy_{kind}')(entity)
         self._entities = []
@@ -493,7 +512,7 @@ class ControllerNode(LifecycleNode):
         self._report_supervisor()
         self._profile.add(time.perf_counter_ns() - started)
         self._publish_answer(msg.header.stamp, answer)
-        self._publish_statuses()
+        self.publish_statuses()
 
     def _report_supervisor(self):
         """Log what the supervisor changed since the last state and republish the settings
@@ -527,7 +546,8 @@ class ControllerNode(LifecycleNode):
         # JTC's controller state: reference, feedback, error (reference − feedback), output
         state = self._state
         state.header.stamp = stamp
-        wanted, feedback, error, output = state.points
+        wanted, feedback, error, output = state.reference, state.feedback, state.error, \
+            state.output
         wanted.positions, wanted.velocities, wanted.accelerations = q_d, dq_d, ddq_d
         feedback.positions, feedback.velocities = answer.q.tolist(), answer.dq.tolist()
         error.positions, error.velocities = answer.error_q.tolist(), answer.error_dq.tolist()
@@ -549,7 +569,7 @@ class ControllerNode(LifecycleNode):
             + '; the next state restarts the law'
             + (' holding the measured pose' if self.core.mode in ('hold', 'trajectory')
                or self.core.resume_after_stop == 'hold' else ''))
-        self._publish_statuses()
+        self.publish_statuses()
 
     # --- diagnostics --------------------------------------------------------------------
     def _publish_diagnostics(self):
@@ -569,19 +589,46 @@ class ControllerNode(LifecycleNode):
         try:
             goal = goal_from_message(msg)
         except TrajectoryRefused as refusal:  # malformed beyond what the core can look at
-            now_ns = self.core.last_stamp_ns or 0
-            self._publish_status(GoalStatus(NO_GOAL_ID, Outcome.REFUSED, str(refusal), now_ns),
-                                 client_id, goal_stamp_ns)
+            self.publish_refusal(str(refusal), client_id, goal_stamp_ns)
             return
+        self.submit_goal(goal, client_id, goal_stamp_ns)
+
+    def submit_goal(self, goal: TrajectoryGoal, client_id: str, goal_stamp_ns: int) -> GoalStatus:
+        """A goal (of the topic or the action) to the core; its status published."""
         status = self.core.submit_trajectory(goal)
         self._goals[status.goal_id] = (client_id, goal_stamp_ns)
-        self._publish_statuses()
+        self.publish_statuses()
+        return status
 
-    def _publish_statuses(self):
+    def publish_refusal(self, reason: str, client_id: str, goal_stamp_ns: int) -> None:
+        """A goal refused before the core saw it: a REFUSED status and a log line."""
+        now_ns = 0 if self.core is None else self.core.last_stamp_ns or 0
+        self._publish_status(GoalStatus(NO_GOAL_ID, Outcome.REFUSED, reason, now_ns),
+                             client_id, goal_stamp_ns)
+
+    def _on_query_state(self, request, response):
+        """JTC's ~/query_state: the desired state of the running trajectory at
+        ``request.time`` (on the state-stamp clock); success false when none runs."""
+        follower = None if self.core is None else self.core.follower
+        if follower is None or follower.active_goal_id is None:
+            response.success = False
+            response.message = 'no trajectory is running'
+            return response
+        q_d, dq_d, ddq_d, _ = follower.desired(stamp_to_ns(request.time))
+        response.success, response.message = True, f'goal {follower.active_goal_id}'
+        response.name = list(self.joints)
+        response.position, response.velocity = q_d.tolist(), dq_d.tolist()
+        response.acceleration = ddq_d.tolist()
+        return response
+
+    def publish_statuses(self):
+        """The core's new goal statuses on ~/trajectory_status; action goals' endings."""
         for status in self.core.drain_statuses():
             client_id, goal_stamp_ns = self._goals.get(status.goal_id, ('', 0))
             if status.final:
                 self._goals.pop(status.goal_id, None)
+                if self._action is not None:
+                    self._action.finish(status)
             self._publish_status(status, client_id, goal_stamp_ns)
 
     def _publish_status(self, status: GoalStatus, client_id: str, goal_stamp_ns: int):

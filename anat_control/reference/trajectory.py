@@ -99,13 +99,29 @@ from . import Hold
 NS_PER_S = 1_000_000_000
 # JTC calls a final velocity zero up to the float32 epsilon (std::numeric_limits<float>).
 NONZERO_AT_END = float(np.finfo(np.float32).eps)
+INTERPOLATION_METHODS = ('splines', 'none')
 VELOCITY_SUFFIX = '/velocity'
 ACCELERATION_SUFFIX = '/acceleration'
 TIME_COLUMN = 'time_from_start'
 
 
+#: GoalStatus.cause of a goal refused for its joints (FollowJointTrajectory INVALID_JOINTS)
+CAUSE_JOINTS = 'joints'
+#: ... refused because it ended before it arrived (OLD_HEADER_TIMESTAMP)
+CAUSE_OLD_STAMP = 'old_header_timestamp'
+#: ... aborted on its path tolerance (PATH_TOLERANCE_VIOLATED)
+CAUSE_PATH = 'path_tolerance'
+#: ... aborted on its goal tolerance or goal time (GOAL_TOLERANCE_VIOLATED)
+CAUSE_GOAL = 'goal_tolerance'
+
+
 class TrajectoryRefused(ValueError):  # noqa: N818 - says what happened to the goal
-    """A goal the controller will not follow; the message says why."""
+    """A goal the controller will not follow; the message says why, ``cause`` what kind
+    (``''``, :data:`CAUSE_JOINTS` or :data:`CAUSE_OLD_STAMP`)."""
+
+    def __init__(self, message: str, cause: str = ''):
+        super().__init__(message)
+        self.cause = cause
 
 
 def seconds_to_ns(seconds: float) -> int:
@@ -155,7 +171,7 @@ class TrajectoryPoint:
 
 @dataclass(frozen=True)
 class TrajectoryGoal:
-    """A ``JointTrajectory`` as plain data.
+    """A ``JointTrajectory`` as plain data, with a FollowJointTrajectory goal's tolerances.
 
     Parameters
     ----------
@@ -165,11 +181,21 @@ class TrajectoryGoal:
         ``(time_from_start_s, positions[, velocities[, accelerations]])`` tuples are converted.
     start_time_ns : int
         ``header.stamp`` in ns on the state-stamp clock; 0 = start when it arrives.
+    path_tolerance : sequence of (joint name, position tolerance)
+        Overrides of ``TrajectorySettings.path_tolerance`` for this goal, as control_msgs'
+        JointTolerance means them: 0 keeps the setting, a negative value checks nothing.
+    goal_tolerance : sequence of (joint name, position tolerance, velocity tolerance)
+        The same for ``goal_tolerance`` and (velocity) ``stopped_velocity_tolerance``.
+    goal_time_tolerance : float
+        Override of ``goal_time`` (s): 0 keeps the setting, negative = wait without limit.
     """
 
     joint_names: tuple
     points: tuple
     start_time_ns: int = 0
+    path_tolerance: tuple = ()
+    goal_tolerance: tuple = ()
+    goal_time_tolerance: float = 0.0
 
     def __post_init__(self):
         names = tuple(self.joint_names)
@@ -189,6 +215,28 @@ class TrajectoryGoal:
         object.__setattr__(self, 'joint_names', names)
         object.__setattr__(self, 'points', tuple(points))
         object.__setattr__(self, 'start_time_ns', int(self.start_time_ns))
+        for name, width in (('path_tolerance', 2), ('goal_tolerance', 3)):
+            entries = []
+            for entry in getattr(self, name):
+                entry = tuple(entry)
+                if len(entry) != width or not isinstance(entry[0], str):
+                    raise TrajectoryRefused(f'{name} entries are (joint name, '
+                                            + ('position)' if width == 2 else
+                                               'position, velocity)') + f', got {entry!r}')
+                values = _floats(entry[1:], name)
+                if not all(math.isfinite(v) for v in values):
+                    raise TrajectoryRefused(f'{name} of joint {entry[0]} is not finite: '
+                                            f'{list(values)}')
+                entries.append((entry[0], *values))
+            object.__setattr__(self, name, tuple(entries))
+        try:
+            goal_time = float(self.goal_time_tolerance)
+        except (TypeError, ValueError):
+            goal_time = math.nan
+        if not math.isfinite(goal_time):
+            raise TrajectoryRefused('goal_time_tolerance must be a finite number of seconds, got '
+                                    f'{self.goal_time_tolerance!r}')
+        object.__setattr__(self, 'goal_time_tolerance', goal_time)
 
 
 def check_goal(goal: TrajectoryGoal) -> None:
@@ -275,6 +323,14 @@ class TrajectorySettings:
     start_tolerance : largest distance of a first point at ``time_from_start`` 0 from the
         desired position (rad); ``inf`` = any.
     allow_partial_joints_goal, allow_nonzero_velocity_at_trajectory_end : as JTC's.
+    interpolation_method : ``'splines'`` (JTC's default) or ``'none'``: the desired state
+        is the start's until the first point's time, then each point's as given (steps).
+    cmd_timeout : JTC's: a goal still unfinished this long after its last point (s) is
+        aborted and the arm holds the measured position; 0 = never. Must exceed ``goal_time``
+        when both are set.
+    continuous_joints : the joints that turn without limit (angles that wrap at ±π): a goal
+        takes the short way to each point and errors are wrapped (JTC reads them from the
+        URDF's ``continuous`` joints).
 
     Tolerances of 0 are not checked.
     """
@@ -289,6 +345,9 @@ class TrajectorySettings:
     start_tolerance: object = 0.01
     allow_partial_joints_goal: bool = False
     allow_nonzero_velocity_at_trajectory_end: bool = False
+    interpolation_method: str = 'splines'
+    cmd_timeout: float = 0.0
+    continuous_joints: tuple = ()
 
     def __post_init__(self):
         joints = tuple(self.joints)
@@ -313,6 +372,42 @@ class TrajectorySettings:
         object.__setattr__(self, 'allow_partial_joints_goal', bool(self.allow_partial_joints_goal))
         object.__setattr__(self, 'allow_nonzero_velocity_at_trajectory_end',
                            bool(self.allow_nonzero_velocity_at_trajectory_end))
+        if self.interpolation_method not in INTERPOLATION_METHODS:
+            raise ValueError(f'interpolation_method must be one of {INTERPOLATION_METHODS}, '
+                             f'got {self.interpolation_method!r}')
+        cmd_timeout = float(self.cmd_timeout)
+        if math.isnan(cmd_timeout) or cmd_timeout < 0:
+            raise ValueError(f'cmd_timeout must be >= 0, got {self.cmd_timeout!r}')
+        if 0 < cmd_timeout <= self.goal_time:
+            raise ValueError(f'cmd_timeout ({cmd_timeout:g} s) must be longer than goal_time '
+                             f'({self.goal_time:g} s), or 0')
+        object.__setattr__(self, 'cmd_timeout', cmd_timeout)
+        continuous = tuple(self.continuous_joints)
+        unknown = [j for j in continuous if j not in joints]
+        if unknown:
+            raise ValueError(f'continuous_joints {unknown} are not among the joints '
+                             f'{list(joints)}')
+        object.__setattr__(self, 'continuous_joints', continuous)
+
+    @property
+    def continuous_mask(self) -> np.ndarray:
+        """True for each continuous joint, in ``joints`` order."""
+        return np.array([j in self.continuous_joints for j in self.joints], dtype=bool)
+
+
+def wrap_angle(angle):
+    """Angles in [-π, π) (the shortest way of a difference of two angles)."""
+    return np.mod(np.asarray(angle, dtype=float) + math.pi, 2 * math.pi) - math.pi
+
+
+def near(q, q_d, continuous: np.ndarray):
+    """``q`` with each continuous joint's angle moved by whole turns to lie within π of
+    ``q_d`` (its other joints as they are): the measured angle in the reference's frame, so
+    that q − q_d is the wrapped error."""
+    q = np.asarray(q, dtype=float)
+    if not continuous.any():
+        return q
+    return np.where(continuous, q_d + wrap_angle(q - q_d), q)
 
 
 # --- the spline ----------------------------------------------------------------------------
@@ -465,6 +560,29 @@ class SplineTrajectory:
 
 
 # --- the follower --------------------------------------------------------------------------
+class HeldPoints:
+    """interpolation_method ``none`` (JTC's): the first knot's state until the next knot's
+    time, then each knot's positions, velocities and accelerations as given, held until the
+    next one (no interpolation, no derivative deduced)."""
+
+    def __init__(self, times, positions, velocities, accelerations):
+        self._times = np.asarray(times, dtype=float)
+        self._p, self._v, self._a = (np.asarray(x, dtype=float) for x in
+                                     (positions, velocities, accelerations))
+
+    @property
+    def n_joints(self) -> int:
+        return self._p.shape[1]
+
+    def evaluate(self, t: float):
+        k = max(int(np.searchsorted(self._times, t, side='right')) - 1, 0)
+        if k == len(self._times) - 1:  # after the last point: held at rest, as the splines
+            zero = np.zeros(self.n_joints)
+            return self._p[k].copy(), zero, zero.copy(), zero.copy()
+        return (self._p[k].copy(), self._v[k].copy(), self._a[k].copy(),
+                np.zeros(self.n_joints))
+
+
 class Outcome(enum.Enum):
     """What became of a goal. ``ACCEPTED`` is the only one that is not final."""
 
@@ -473,16 +591,19 @@ class Outcome(enum.Enum):
     SUCCEEDED = 'succeeded'
     ABORTED = 'aborted'
     REPLACED = 'replaced'
+    CANCELED = 'canceled'
 
 
 @dataclass(frozen=True)
 class GoalStatus:
-    """One goal's outcome, decided at ``stamp_ns`` (state-stamp clock); ``reason`` says why."""
+    """One goal's outcome, decided at ``stamp_ns`` (state-stamp clock); ``reason`` says why,
+    ``cause`` what kind of refusal or abort it is (one of the ``CAUSE_*``, or ``''``)."""
 
     goal_id: int
     outcome: Outcome
     reason: str
     stamp_ns: int
+    cause: str = ''
 
     @property
     def final(self) -> bool:
@@ -506,6 +627,17 @@ class FollowerSample:
         return self.q_d, self.dq_d, self.ddq_d, self.dddq_d
 
 
+@dataclass(frozen=True)
+class _GoalLimits:
+    """A goal's own tolerances in controller order: NaN = the setting's, 0 = not checked;
+    ``goal_time`` None = the setting's."""
+
+    path: np.ndarray
+    goal: np.ndarray
+    stopped: np.ndarray
+    goal_time: float | None
+
+
 @dataclass
 class _Prepared:
     """An accepted goal in controller terms, waiting for its start time ``anchor_ns``."""
@@ -513,6 +645,7 @@ class _Prepared:
     goal_id: int
     anchor_ns: int
     end_ns: int
+    limits: _GoalLimits
     index: np.ndarray          # controller index of each of the goal's joints
     offsets_s: np.ndarray      # (k,) knot times after the anchor (s), all > 0
     positions: np.ndarray      # (k, goal joints), the kept points, in the goal's joint order
@@ -526,7 +659,13 @@ class _Prepared:
 class _Running:
     goal_id: int
     end_ns: int
+    limits: _GoalLimits
     first_sample: bool = True
+
+
+def _override(default: np.ndarray, limits: np.ndarray) -> np.ndarray:
+    """A setting with a goal's overrides (NaN = keep) applied."""
+    return np.where(np.isnan(limits), default, limits)
 
 
 def _describe(names, values, limits, what: str, unit: str) -> str:
@@ -574,6 +713,7 @@ class TrajectoryFollower:
         self._path = np.array(settings.path_tolerance)
         self._goal = np.array(settings.goal_tolerance)
         self._start = np.array(settings.start_tolerance)
+        self._continuous = settings.continuous_mask
 
     # --- what it holds ---------------------------------------------------------------------
     @property
@@ -588,6 +728,11 @@ class TrajectoryFollower:
     def reference(self):
         """The reference now followed (a ``Hold`` or a :class:`SplineTrajectory`), or None."""
         return self._reference
+
+    @property
+    def continuous(self) -> np.ndarray:
+        """True for each continuous joint (angles that wrap), in ``joints`` order."""
+        return self._continuous
 
     @property
     def active_goal_id(self) -> int | None:
@@ -661,7 +806,7 @@ class TrajectoryFollower:
         try:
             prepared = self._prepare(goal, now_ns, goal_id)
         except TrajectoryRefused as refusal:
-            return GoalStatus(goal_id, Outcome.REFUSED, str(refusal), now_ns)
+            return GoalStatus(goal_id, Outcome.REFUSED, str(refusal), now_ns, refusal.cause)
         if self._pending is not None:
             self._queued.append(GoalStatus(
                 self._pending.goal_id, Outcome.REPLACED,
@@ -708,9 +853,33 @@ class TrajectoryFollower:
                     statuses += self._drop_pending(
                         stamp_ns, f'dropped: goal {verdict.goal_id} before it was aborted')
                     # hold the measured position, as JTC's set_hold_position
-                    self._reference, self._reference_ns = self._make_hold(q), stamp_ns
+                    self._reference, self._reference_ns = self._make_hold(
+                        near(q, desired[0], self._continuous)), stamp_ns
                     desired = self.desired(stamp_ns)
         return FollowerSample(*desired, self.active_goal_id, tuple(statuses))
+
+    def cancel(self, goal_id: int, reason: str = 'canceled') -> tuple:
+        """Cancel a goal: a running one stops where the reference is now (the desired position
+        at the last sample, held at rest), a waiting one is dropped.
+
+        Returns
+        -------
+        tuple of GoalStatus
+            The goal's ``CANCELED`` status, or nothing when it is neither running nor waiting.
+        """
+        stamp_ns = self._last_ns if self._last_ns is not None else 0
+        if self._running is not None and self._running.goal_id == goal_id:
+            q_d = self.desired(stamp_ns)[0]
+            self._running = None
+            self._reference, self._reference_ns = self._make_hold(q_d), stamp_ns
+            return (GoalStatus(goal_id, Outcome.CANCELED,
+                               f'{reason}: holding the desired position of the cancel',
+                               stamp_ns),)
+        if self._pending is not None and self._pending.goal_id == goal_id:
+            self._pending = None
+            return (GoalStatus(goal_id, Outcome.CANCELED, f'{reason} before it started',
+                               stamp_ns),)
+        return ()
 
     # --- inside ----------------------------------------------------------------------------
     def _take_queued(self) -> list:
@@ -747,11 +916,13 @@ class TrajectoryFollower:
         unknown = [name for name in names if name not in self._index]
         if unknown:
             raise TrajectoryRefused(f'joint(s) {unknown} are not controlled by this controller '
-                                    f'(it controls {list(settings.joints)})')
+                                    f'(it controls {list(settings.joints)})', CAUSE_JOINTS)
         missing = [j for j in settings.joints if j not in names]
         if missing and not settings.allow_partial_joints_goal:
             raise TrajectoryRefused(f'the trajectory leaves out joint(s) {missing}; partial goals '
-                                    'are not allowed (allow_partial_joints_goal is false)')
+                                    'are not allowed (allow_partial_joints_goal is false)',
+                                    CAUSE_JOINTS)
+        limits = self._goal_limits(goal)
         index = np.array([self._index[name] for name in names], dtype=np.intp)
         low, high = self._min[index], self._max[index]
         for k, point in enumerate(goal.points):
@@ -780,9 +951,18 @@ class TrajectoryFollower:
             raise TrajectoryRefused(
                 f'the trajectory has already ended: it starts at {start_ns} ns and ends at '
                 f'{end_ns} ns, {(now_ns - end_ns) / NS_PER_S:.6g} s before it arrived at '
-                f'{now_ns} ns')
+                f'{now_ns} ns', CAUSE_OLD_STAMP)
         anchor_ns = max(start_ns, now_ns)
         kept = [k for k, offset in enumerate(offsets_ns) if start_ns + offset > anchor_ns]
+        continuous = self._continuous[index]
+        if continuous.any():  # the short way: each point within π of the one before
+            previous = self.desired(anchor_ns)[0][index]
+            unwrapped = []
+            for point in goal.points:
+                p = near(point.positions, previous, continuous)
+                unwrapped.append(replace(point, positions=tuple(p)))
+                previous = p
+            goal = replace(goal, points=tuple(unwrapped))
         if start_ns + offsets_ns[0] == anchor_ns:
             # A first point at the start time: the spline starts from the desired state then,
             # which must be near the point (JTC would jump to the point).
@@ -798,7 +978,7 @@ class TrajectoryFollower:
         points = [goal.points[k] for k in kept]
         zeros = (0.0,) * len(names)
         return _Prepared(
-            goal_id=goal_id, anchor_ns=anchor_ns, end_ns=end_ns, index=index,
+            goal_id=goal_id, anchor_ns=anchor_ns, end_ns=end_ns, limits=limits, index=index,
             offsets_s=np.array([(start_ns + offsets_ns[k] - anchor_ns) / NS_PER_S
                                 for k in kept]),
             positions=np.array([p.positions for p in points]).reshape(len(kept), len(names)),
@@ -809,6 +989,29 @@ class TrajectoryFollower:
                 len(kept), len(names)),
             has_acceleration=np.array([p.accelerations is not None for p in points],
                                       dtype=bool))
+
+    def _goal_limits(self, goal: TrajectoryGoal) -> _GoalLimits:
+        """A goal's tolerance overrides in controller order (control_msgs' meaning: 0 keeps
+        the setting, negative = no limit, here 0 = not checked)."""
+        arrays = {}
+        for field_name, entries, columns in (('path_tolerance', goal.path_tolerance, (1,)),
+                                             ('goal_tolerance', goal.goal_tolerance, (1, 2))):
+            unknown = sorted({e[0] for e in entries if e[0] not in self._index})
+            if unknown:
+                raise TrajectoryRefused(f'{field_name} names joint(s) {unknown} this controller '
+                                        f'does not control (it controls {list(self.joints)})',
+                                        CAUSE_JOINTS)
+            for column in columns:
+                values = np.full(self.n_joints, np.nan)
+                for entry in entries:
+                    value = entry[column]
+                    if value != 0:
+                        values[self._index[entry[0]]] = max(value, 0.0)
+                arrays[field_name, column] = values
+        goal_time = goal.goal_time_tolerance
+        return _GoalLimits(arrays['path_tolerance', 1], arrays['goal_tolerance', 1],
+                           arrays['goal_tolerance', 2],
+                           None if goal_time == 0 else max(goal_time, 0.0))
 
     def _activate(self, prepared: _Prepared) -> list:
         """Start a goal from the desired state at its start time; the running one is replaced."""
@@ -826,41 +1029,55 @@ class TrajectoryFollower:
         velocities[0], accelerations[0] = dq_a, ddq_a
         velocities[1:, index] = prepared.velocities
         accelerations[1:, index] = prepared.accelerations
-        self._reference = SplineTrajectory.from_arrays(
-            np.concatenate(([0.0], prepared.offsets_s)), positions,
-            velocities, np.concatenate(([True], prepared.has_velocity)),
-            accelerations, np.concatenate(([True], prepared.has_acceleration)))
+        times = np.concatenate(([0.0], prepared.offsets_s))
+        if self.settings.interpolation_method == 'none':
+            self._reference = HeldPoints(times, positions, velocities, accelerations)
+        else:
+            self._reference = SplineTrajectory.from_arrays(
+                times, positions, velocities, np.concatenate(([True], prepared.has_velocity)),
+                accelerations, np.concatenate(([True], prepared.has_acceleration)))
         self._reference_ns = prepared.anchor_ns
-        self._running = _Running(prepared.goal_id, prepared.end_ns)
+        self._running = _Running(prepared.goal_id, prepared.end_ns, prepared.limits)
         self._pending = None
         return statuses
 
     def _check(self, stamp_ns, q, dq, desired) -> GoalStatus | None:
         """JTC's tolerance checks on one sample; a final status, or None to go on."""
-        running = self._running
+        running, limits = self._running, self._running.limits
         q_d, dq_d = desired[0], desired[1]
-        error = np.abs(q - q_d)
+        error = np.abs(near(q, q_d, self._continuous) - q_d)
         names = self.joints
         moving = stamp_ns < running.end_ns
         if moving or running.first_sample:
             running.first_sample = False
-            path = np.where(self._path > 0, self._path, np.inf)
+            path = _override(self._path, limits.path)
+            path = np.where(path > 0, path, np.inf)
             if (error > path).any():
                 self._running = None
                 return GoalStatus(running.goal_id, Outcome.ABORTED, 'path tolerance violated on '
-                                  + _describe(names, error, path, '|ε|', 'rad'), stamp_ns)
+                                  + _describe(names, error, path, '|ε|', 'rad'), stamp_ns,
+                                  CAUSE_PATH)
         if moving:
             return None
-        goal = np.where(self._goal > 0, self._goal, np.inf)
-        stopped = self.settings.stopped_velocity_tolerance
-        speed = np.zeros(self.n_joints) if dq is None or stopped <= 0 else np.abs(dq - dq_d)
-        speed_limit = np.full(self.n_joints, stopped if stopped > 0 else np.inf)
+        goal = _override(self._goal, limits.goal)
+        goal = np.where(goal > 0, goal, np.inf)
+        stopped = _override(np.full(self.n_joints, self.settings.stopped_velocity_tolerance),
+                            limits.stopped)
+        speed_limit = np.where(stopped > 0, stopped, np.inf)
+        speed = np.zeros(self.n_joints) if dq is None else np.abs(dq - dq_d)
         if not (error > goal).any() and not (speed > speed_limit).any():
             self._running = None
             return GoalStatus(running.goal_id, Outcome.SUCCEEDED,
                               f'goal reached: largest |ε| {error.max():.3g} rad', stamp_ns)
         late = (stamp_ns - running.end_ns) / NS_PER_S
-        goal_time = self.settings.goal_time
+        cmd_timeout = self.settings.cmd_timeout
+        if 0 < cmd_timeout < late:
+            self._running = None
+            return GoalStatus(running.goal_id, Outcome.ABORTED,
+                              f'cmd_timeout: not finished {cmd_timeout:g} s after its last '
+                              'point (' + _describe(names, error, goal, '|ε|', 'rad') + ')',
+                              stamp_ns, CAUSE_GOAL)
+        goal_time = self.settings.goal_time if limits.goal_time is None else limits.goal_time
         if goal_time > 0 and late > goal_time:
             self._running = None
             misses = [m for m in (_describe(names, error, goal, '|ε|', 'rad'),
@@ -868,7 +1085,7 @@ class TrajectoryFollower:
                       if m]
             return GoalStatus(running.goal_id, Outcome.ABORTED,
                               f'goal not reached within goal_time {goal_time:g} s of the last '
-                              f'point: ' + '; '.join(misses), stamp_ns)
+                              f'point: ' + '; '.join(misses), stamp_ns, CAUSE_GOAL)
         return None
 
 
