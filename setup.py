@@ -13,9 +13,16 @@ package_name = 'anat_control'
 setup(
     name=package_name,
     version='0.1.0',
-    packages=find_packages(exclude=['test', 'test.*']),
-    # The shipped arm models (MJCF) are read from the package at run time.
-    package_data={package_name: ['arms/models/*.xml']},
+    # config/ (arm parameter files, the default configuration, the Fast DDS profile) also
+    # ships inside the package as anat_control/config, so that a plain pip install finds
+    # it through importlib.resources without the ament index (anat_control/paths.py).
+    packages=find_packages(exclude=['test', 'test.*'])
+    + [package_name + '.config', package_name + '.config.arms'],
+    package_dir={package_name + '.config': 'config'},
+    # The shipped arm models (MJCF) and parameter files are read from the package at run time.
+    package_data={package_name: ['arms/models/*.xml'],
+                  package_name + '.config': ['*.yaml', '*.xml'],
+                  package_name + '.config.arms': ['*.yaml']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -37,7 +44,7 @@ setup(
         'distributed>=2024.1',
     ],
     python_requires='>=3.10',
-    zip_safe=False,  # the arm model files are opened by path
+    zip_safe=False,  # the arm model and parameter files are opened by path
     maintainer='anat_control developers',
     maintainer_email='dev@anat-control.invalid',
     description='NTSOSM-TDE control of uncertain robot arms, with ROS 2 nodes',

@@ -519,6 +519,42 @@ def _first_samples(trace, count):
 RT_RMS_FACTOR, RT_RMS_SLACK = 4.0, 1e-3
 
 
+# The held start (issue 15): the states before the first command repeat the first stamp and
+# the plant's time starts at that command (its timer restarted there), so the stamps have no
+# gap at the start: the first step after the held stamp is one period, bounded here by
+# START_GAP_S (3 periods: a skipped timer period and a VM pause of 10 ms pass; the bug's gap
+# was 0.7-1.1 s, a numba kernel compiled in the loop). The start's torques are then the
+# offline run's: over the first START_WINDOW_S, per joint at most START_PEAK_FACTOR x
+# offline's peak plus the holding torque G(q0) the held plant reports, which the bumpless
+# start takes as τ_init (offline τ_init is 0: the unheld arm reports no effort), so the first
+# real-time command is offline's plus G(q0). Measured (5 runs, empty numba cache): 6.3-7.3 /
+# 19.5-23.5 / 4.2 N·m against 6.2 / 19.4 / 3.4 offline, G(q0) = 0 / -8.5 / -1.7; the bug
+# pinned them at the effort limits, 10 / 25 / 9.3. Later in the first second joint 3 can
+# reach 9 N·m in real time (its chattering under timing jitter, hf_share 0.6, not the start).
+START_GAP_S = 3 * PERIOD_NS / 1e9
+START_WINDOW_S = 0.25
+START_PEAK_FACTOR = 1.4
+
+
+def check_held_start(states, signals) -> None:
+    """No gap after the held start; the start's torques as offline's (see above)."""
+    stamps = np.unique(states.stamp_ns)
+    gaps = np.diff(stamps) / 1e9
+    print(f'state stamps: first step {gaps[0] * 1e3:.1f} ms, largest {gaps.max() * 1e3:.1f} ms, '
+          f'{np.sum(gaps > 0.015)} of {gaps.size} steps above 15 ms')
+    assert gaps[0] <= START_GAP_S, f'the stamps jump by {gaps[0]:.3f} s after the first state'
+    offline = simulate(get_scenario('paper', duration=START_WINDOW_S))
+    offline_peak = np.max(np.abs(offline.tau), axis=0)
+    start = signals.stamp_ns < signals.stamp_ns[0] + round(START_WINDOW_S * 1e9)
+    tau = by_name(signals, 'position', [f'tau/{j}' for j in JOINTS])[start]
+    peak = np.max(np.abs(tau), axis=0)
+    holding = np.abs(by_name(states, 'effort')[0])  # the held start's reported G(q0)
+    bound = START_PEAK_FACTOR * offline_peak + holding
+    print(f'first {START_WINDOW_S:g} s peak |tau|: real time {peak}, offline {offline_peak}, '
+          f'bound {bound}')
+    assert np.all(peak <= bound), (peak, offline_peak, holding)
+
+
 def test_realtime_bringup_answers_states_and_tracks_like_offline(nodes, tmp_path):
     # A restart after a state timeout would spoil the tracking measured here (the timeout
     # itself is test_controller_stops_commanding_when_states_stop's); config/anat.yaml's
@@ -527,6 +563,9 @@ def test_realtime_bringup_answers_states_and_tracks_like_offline(nodes, tmp_path
     config['anat_controller']['ros__parameters']['state_timeout_s'] = 0.5
     (tmp_path / 'anat.yaml').write_text(yaml.safe_dump(config))
     out = tmp_path / 'run'
+    # An empty numba cache, as on a clean clone's first run: a kernel compiled in the loop
+    # (issue 15: G(q), ~0.7 s) would show as a gap after the first state.
+    nodes.env['NUMBA_CACHE_DIR'] = str(tmp_path / 'numba_cache')
     bringup(nodes, out, '--duration', '10', '--config', str(tmp_path / 'anat.yaml'))
     controller = bringup_log(out, 'controller')
     assert not controller.events('states are back'), \
@@ -548,6 +587,7 @@ def test_realtime_bringup_answers_states_and_tracks_like_offline(nodes, tmp_path
     assert answered_share >= 0.99, f'{answered_share:.2%} of {window.size} states answered'
     answered = count_in_log(controller, r'answered (\d+) states')
     assert np.all(np.diff(signals.stamp_ns) > 0)
+    check_held_start(states, signals)
 
     written = json.loads((out / 'analysis' / 'metrics.json').read_text())['ntsosm']
     offline = metrics.compute(simulate(get_scenario('paper', duration=10.0)),

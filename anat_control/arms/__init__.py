@@ -6,11 +6,13 @@ in :func:`load_arm`. A user's own URDF or MJCF file is loaded by giving its path
 """
 from __future__ import annotations
 
+from importlib.resources import files
 from pathlib import Path
 
 from .base import ArmModel, ArmPerturbation
 
-MODELS_DIR = Path(__file__).resolve().parent / 'models'
+# Package data (setup.py's package_data), a real directory since the package installs unzipped.
+MODELS_DIR = Path(str(files(__name__) / 'models'))
 # The arms shipped as model files (MuJoCo MJCF), by the name ``arm:`` takes.
 SHIPPED_MODELS = {'ur5e': 'ur5e.xml', 'panda': 'panda.xml'}
 ARM_NAMES = ('anat3', *SHIPPED_MODELS)

@@ -21,7 +21,8 @@ Two clocks:
 * ``realtime``: a wall timer; a command is applied from the moment it arrives (zero-order
   hold) and integrated by :class:`anat_control.sim.plant.Plant` (the arm model's own
   integrator: RK4 for ANAT-3, MuJoCo's for a model file). Until the first
-  command arrives the arm is held still, as brakes would ("start_on_first_command").
+  command arrives the arm is held still, as brakes would ("start_on_first_command"), and
+  its states repeat the first one's stamp: the plant's time starts at the first command.
 * ``lockstep``: publishes ``/clock`` and state k, waits for the command answering it, then
   advances one period. It runs as fast as the loop allows and repeats exactly, giving the
   same trajectory as the offline simulator.
@@ -131,7 +132,14 @@ class PlantNode(Node):
         else:
             self._integrated_ns = None  # plant time is integrated up to this wall time
             self._holding_torque = None  # the braked arm's reported effort
-            self.create_timer(1.0 / self.rate_hz, self._on_tick)
+            # The held start (start_on_first_command): every state before the first command
+            # carries the first one's stamp, and the stamps go on from it when the brakes
+            # release, so the plant's time (and the controller's, which is the stamps') starts
+            # at the first command, however long the first command takes to arrive (a
+            # repeated stamp is answered with the same command, it does not run the law on).
+            self._held_stamp_ns: int | None = None
+            self._stamp_offset_ns = 0  # wall time - state stamp: the held start's length
+            self._tick_timer = self.create_timer(1.0 / self.rate_hz, self._on_tick)
         self.get_logger().info(
             f'{self.arm_name} plant ({self.scenario_name}): {self.clock_mode} at '
             f'{self.rate_hz:g} Hz, publishing {self._names}')
@@ -166,9 +174,12 @@ class PlantNode(Node):
         self.scenario_name = checked['scenario']
         self.arm_name = checked['arm']
         self._joint_slots = np.array([self._names.index(j) for j in self._joints])
-        # A first step that compiles (numba for ANAT-3) would stall the loop: take it on a
-        # copy of the plant.
-        Plant(scenario).advance(np.zeros(len(self._joints)), scenario.period_ns)
+        # A first step or holding torque that compiles (numba for ANAT-3: ~0.7 s for G(q)
+        # with an empty cache, a clean clone's first run) would stall the loop between the
+        # first state and the second: take both on a copy of the plant.
+        warm = Plant(scenario)
+        warm.arm.gravity(warm.q)
+        warm.advance(np.zeros(len(self._joints)), scenario.period_ns)
         self.plant = Plant(scenario)
         self._sample_clock = SampleClock(scenario)
 
@@ -236,6 +247,11 @@ class PlantNode(Node):
         now_ns = self.get_clock().now().nanoseconds
         if self._integrated_ns is None:
             self._integrated_ns = now_ns  # brakes released
+            if self._held_stamp_ns is not None:  # the held start ends: stamps run from here
+                self._stamp_offset_ns = now_ns - self._held_stamp_ns
+                self._held_stamp_ns = None
+                # the first step one whole period, as offline (not the rest of a period)
+                self._tick_timer.reset()
         else:
             self._integrate_to(now_ns)  # the old torque acted until this moment
         self._command = data
@@ -278,7 +294,12 @@ class PlantNode(Node):
             self.get_logger().warning(f'no command for {self.command_timeout_s:g} s: {action}')
         if self._integrated_ns is not None:
             self._integrate_to(now_ns)
-        self._publish_state(now_ns)
+        stamp_ns = now_ns - self._stamp_offset_ns
+        if self._integrated_ns is None and self._last_command_local_s is None:
+            if self._held_stamp_ns is None:
+                self._held_stamp_ns = stamp_ns
+            stamp_ns = self._held_stamp_ns
+        self._publish_state(stamp_ns)
         self._check_duration()
 
     def _check_duration(self):
