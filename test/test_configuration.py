@@ -139,7 +139,7 @@ def test_every_law_setting_is_a_controller_parameter_changeable_at_run_time():
 
 # --- file errors name the file, the node and the parameter ------------------------------------
 @pytest.mark.parametrize(('nodes', 'words'), [
-    ({'plant': {'payload_mas': 0.5}}, ['plant', 'payload_mas', 'unknown']),
+    ({'plant': {'payload_mas': 0.5}}, ['plant', 'payload_mas', "did you mean 'payload_mass'"]),
     ({'anat_controller': {'alpha': 0.7}}, ['anat_controller', 'alpha']),
     ({'anat_controller': {'lambda1': [5.0, 5.0]}}, ['anat_controller', 'lambda1', '3']),
     ({'anat_controller': {'effort_limits': -1.0}}, ['anat_controller', 'effort_limits']),
@@ -150,7 +150,8 @@ def test_every_law_setting_is_a_controller_parameter_changeable_at_run_time():
     ({'plant': {'rate_hz': 100}}, ['plant', 'rate_hz', '100.0']),  # ROS 2 refuses an int
     ({'anat_controller': {'m_bar': [1, 0.5, 0.2]}}, ['anat_controller', 'm_bar', 'one type']),
     ({'plant': {'initial_positions': [0, 0, 0]}}, ['plant', 'initial_positions', '0.0']),
-    ({'planet': {'arm': 'anat3'}}, ['planet', 'unknown node']),
+    ({'planet': {'arm': 'anat3'}}, ['planet', "none of this package's nodes",
+                                    "did you mean 'plant'"]),
     ({'plant': {'joints': ['a', 'b', 'c']}, 'anat_controller': {'joints': ['joint1', 'a',
                                                                             'b']}},
      ['anat_controller', 'joints', 'joint1']),
@@ -164,6 +165,52 @@ def test_a_bad_file_is_refused_naming_file_node_and_parameter(tmp_path, nodes, w
     for word in words:
         assert word in text, (word, text)
     assert configuration_main(['--check', str(path)]) == 1
+
+
+# --- the standard forms of a parameter file, and every problem at once ------------------------
+STANDARD_FORMS = {
+    'plain': 'plant:\n  ros__parameters:\n    rate_hz: 100.0\n'
+             'anat_controller:\n  ros__parameters:\n    lambda2: 2.0\n',
+    'wildcard': '/**:\n  ros__parameters:\n    use_sim_time: false\n    rate_hz: 100.0\n'
+                '/anat_controller:\n  ros__parameters:\n    lambda2: 2.0\n',
+    'namespaced': '/arm1/plant:\n  ros__parameters:\n    rate_hz: 100.0\n'
+                  '/arm1/anat_controller:\n  ros__parameters:\n    lambda2: 2.0\n',
+}
+
+
+@pytest.mark.parametrize('form', sorted(STANDARD_FORMS))
+def test_the_standard_forms_of_a_parameter_file_are_read_as_ros_2_applies_them(tmp_path,
+                                                                                 form):
+    path = tmp_path / f'{form}.yaml'
+    path.write_text(STANDARD_FORMS[form])
+    nodes = check_parameter_file(path)
+    assert nodes['plant']['rate_hz'] == 100.0
+    assert nodes['anat_controller']['lambda2'] == 2.0
+    # a wildcard's parameter goes to the nodes that know it, not to the others
+    assert 'rate_hz' not in nodes['anat_controller']
+    assert configuration_main(['--check', str(path)]) == 0
+
+
+def test_a_bad_file_reports_every_problem_at_once_with_a_close_match(tmp_path, capsys):
+    path = tmp_path / 'bad.yaml'
+    path.write_text('/**:\n  ros__parameters:\n    rate_hzz: 100.0\n'
+                    '/arm1/anat_controller:\n  ros__parameters:\n    lamda2: 2.0\n'
+                    '    law: ntsosmm\n    state_timeout_s: 1\n'
+                    'anat_controler:\n  ros__parameters:\n    law: ntsosm\n'
+                    'plant:\n  ros__parameters:\n    rate_hz: -3.0\n')
+    with pytest.raises(ParameterFileError) as error:
+        check_parameter_file(path)
+    problems = error.value.problems
+    expected = [("'rate_hzz'", "'rate_hz'"), ("'lamda2'", "did you mean 'lambda2'"),
+                ("'law'", 'ntsosmm'), ("'state_timeout_s'", '1.0'),
+                ("'anat_controler'", "did you mean 'anat_controller'"), ("'rate_hz'", '-3')]
+    assert len(problems) == len(expected), problems
+    for problem, words in zip(problems, expected, strict=True):
+        assert problem.startswith(str(path)), problem
+        assert all(word in problem for word in words), (words, problem)
+    assert configuration_main(['--check', str(path)]) == 1
+    printed = capsys.readouterr().err.splitlines()
+    assert printed == [f'error: {problem}' for problem in problems]
 
 
 # --- the effort limit: 0 = none in ROS, inf in the law, converted once -----------------------

@@ -1014,6 +1014,33 @@ def test_bad_parameter_exits_with_code_2_naming_it(nodes, module, param, name):
     assert 'Traceback' not in proc.text()
 
 
+# A misspelt parameter (issue 15): ROS 2 keeps it as an override nobody reads. Given through
+# a namespaced section and a wildcard one (as rcl applies them), each node names it with the
+# close match at configure, and strict_parameters:=true refuses it (exit 2).
+TYPO_FILE = ('/**:\n  ros__parameters:\n    use_sim_time: false\n'
+             '/anat_controller:\n  ros__parameters:\n    lamda2: 2.0\n'
+             '/plant:\n  ros__parameters:\n    rate_hzz: 100.0\n')
+
+
+@pytest.mark.parametrize(('module', 'typo', 'meant'), [
+    ('controller', 'lamda2', 'lambda2'), ('plant', 'rate_hzz', 'rate_hz')])
+def test_a_misspelt_parameter_is_named_with_its_close_match(nodes, tmp_path, module, typo,
+                                                            meant):
+    config = tmp_path / 'with_typos.yaml'  # the shipped file, then the one with the typos
+    config.write_text(CONFIG.read_text() + TYPO_FILE)
+    warned = nodes.node(module, module, config=config)
+    wanted = f'parameter {typo!r} is not a parameter'
+    lines = wait_until(lambda: [line for line in warned.text().splitlines() if wanted in line],
+                       30.0, f'the warning about {typo}', watch=[warned])
+    assert 'WARN' in lines[0] and f"did you mean {meant!r}" in lines[0], lines
+    assert warned.stop() in (0, -signal.SIGINT), warned.tail()
+    strict = nodes.node(f'{module}_strict', module, 'strict_parameters:=true', config=config)
+    assert strict.wait_exit(60.0) == 2, strict.tail()
+    error = [line for line in strict.text().splitlines() if line.startswith('error:')]
+    assert error and typo in error[0] and meant in error[0], strict.text()
+    assert 'Traceback' not in strict.text()
+
+
 def test_runtime_parameter_changes_are_validated(nodes):
     controller = nodes.node('controller', 'controller')
     changes = [['lambda1', [-1.0, 5.0, 5.0]], ['alpha', 0.7], ['state_timeout_s', 1.0],

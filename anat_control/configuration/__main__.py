@@ -1,8 +1,9 @@
 """``python -m anat_control.configuration``: the parameter docs table, or a file check.
 
 * ``--markdown``: print ``docs/parameters.md`` (every parameter of every node);
-* ``--check FILE...``: check parameter files against the definitions (exit 1 naming the
-  file, node and parameter of the first problem).
+* ``--check FILE...``: check parameter files against the definitions, as ROS 2 applies
+  them (``/**`` wildcards, namespaced node names): every problem of every file, each naming
+  the file, node and parameter, with the closest known name for a misspelt one (exit 1).
 """
 from __future__ import annotations
 
@@ -24,14 +25,17 @@ def main(argv=None) -> int:
     if args.markdown:
         sys.stdout.write(markdown())
         return 0
+    failed = False
     for path in args.check:
         try:
             check_parameter_file(path)
         except ParameterFileError as error:
-            print(f'error: {error}', file=sys.stderr)
-            return 1
+            for problem in error.problems:
+                print(f'error: {problem}', file=sys.stderr)
+            failed = True
+            continue
         print(f'{path}: ok')
-    return 0
+    return 1 if failed else 0
 
 
 if __name__ == '__main__':

@@ -60,6 +60,9 @@ PRESET_PARAMETERS = ('rate_hz', 'disturbance_scale', 'payload_mass', 'viscous_fr
                      'initial_positions', 'initial_velocities', 'inner_step_s')
 
 _ARM_TEXT = 'anat3 (closed form), ur5e, panda, or the path of a URDF/MJCF file'
+_STRICT_TEXT = ('a parameter given to the node (file or command line) that it does not know '
+                '(a misspelt name, which ROS 2 would ignore): false = a warning naming the '
+                'closest known name; true = refuse to start (configure fails)')
 _NONNEG = dict(low=0.0, high=INF, high_inclusive=False)
 
 PLANT_PARAMETERS = (
@@ -125,6 +128,7 @@ PLANT_PARAMETERS = (
     Param('inner_step_s', 'float', PAPER.inner_step,
           "largest integration step (s); 0 = the arm's own (RK4 0.5 ms on anat3, 1 ms on "
           'MuJoCo arms); at most 1 / rate_hz', **_NONNEG),
+    Param('strict_parameters', 'bool', False, _STRICT_TEXT),
 )
 
 # --- controller -------------------------------------------------------------------------------
@@ -226,6 +230,7 @@ CONTROLLER_PARAMETERS = (
           '(matches any publisher) or reliable', choices=('best_effort', 'reliable')),
     Param('profile_output', 'str', '', 'write per-state processing times (JSON) to this '
           'file at exit; empty = do not'),
+    Param('strict_parameters', 'bool', False, _STRICT_TEXT),
 )
 
 # --- recorder ---------------------------------------------------------------------------------
@@ -240,7 +245,7 @@ RECORDER_PARAMETERS = (
 )
 
 #: Parameters every ROS 2 node has (rclpy declares them); allowed in a parameter file.
-BUILTIN_PARAMETERS = ('use_sim_time',)
+BUILTIN_PARAMETERS = ('use_sim_time', 'start_type_description_service')
 
 #: The parameters of each node, by node name (the top-level keys of a parameter file).
 NODE_PARAMETERS = {

@@ -14,6 +14,8 @@ compared sample by sample.
 """
 from __future__ import annotations
 
+import difflib
+import fnmatch
 import math
 from pathlib import Path
 
@@ -38,7 +40,6 @@ from .conversions import (
     plant_joint_names,
     plant_publish_order,
     plant_scenario,
-    validate_values,
 )
 from .definitions import BUILTIN_PARAMETERS, NODE_PARAMETERS, ROS_NO_EFFORT_LIMIT
 
@@ -46,7 +47,14 @@ ARMS_DIR = 'arms'
 
 
 class ParameterFileError(ValueError):
-    """A parameter file the nodes would refuse; the message names file, node, parameter."""
+    """A parameter file the nodes would refuse; the message names file, node, parameter.
+
+    ``problems``: every problem found (one line each), when more than one was looked for.
+    """
+
+    def __init__(self, message: str, problems: list[str] | None = None):
+        super().__init__(message)
+        self.problems = list(problems) if problems else [message]
 
 
 def arm_file(arm: str) -> Path:
@@ -54,10 +62,44 @@ def arm_file(arm: str) -> Path:
     return config_file(f'{ARMS_DIR}/{arm}.yaml')
 
 
-def load_parameter_file(path) -> dict[str, dict]:
-    """``{node name: {parameter: value}}`` of a ``ros__parameters`` YAML file.
+def suggestion(name: str, known) -> str:
+    """``; did you mean 'lambda2'?`` for the close matches of a misspelt name (difflib)."""
+    close = difflib.get_close_matches(name, sorted(known), n=1, cutoff=0.6)
+    return f'; did you mean {close[0]!r}?' if close else ''
 
-    Node keys may carry a leading ``/`` (``/plant``). Only the structure is checked here.
+
+def unknown_parameter_message(node: str, name: str, table) -> str:
+    """One unknown parameter of ``node``, with the closest known names."""
+    return (f'node {node!r}: parameter {name!r} is not a parameter of {node} (ROS 2 would '
+            f'ignore it){suggestion(name, [*table, *BUILTIN_PARAMETERS])}')
+
+
+def section_nodes(key) -> list[str] | None:
+    """The nodes of this package a section key applies to, in any namespace: ``plant``,
+    ``/plant``, ``/arm1/anat_controller``, ``/**``, ``/arm1/*``. None: no node of this
+    package (an unknown name).
+
+    rcl reads a key as a fully qualified node name with wildcards, ``*`` for one token and
+    ``**`` for any; the namespace a node runs in is not known here, so any namespace is
+    taken, and the key's last token is matched against the node names.
+    """
+    tokens = str(key).strip('/').split('/')
+    last = tokens[-1]
+    matched = [node for node in NODE_PARAMETERS
+               if last == '**' or fnmatch.fnmatchcase(node, last)]
+    return matched or None
+
+
+def _is_wildcard(key) -> bool:
+    return '*' in str(key)
+
+
+def read_parameter_sections(path) -> list[tuple[str, dict]]:
+    """``[(section key, {parameter: value})]`` of a ``ros__parameters`` YAML file, in order.
+
+    Refuses (:class:`ParameterFileError`) what rcl's parser refuses: YAML that does not parse,
+    aliases, a section that is not ``{ros__parameters: {...}}``. Nested parameter names
+    (``a: {b: 1}``) are joined with dots, as ROS 2 does.
     """
     path = Path(path)
     try:
@@ -71,18 +113,50 @@ def load_parameter_file(path) -> dict[str, dict]:
         raise ParameterFileError(f'{path}: line {line}: YAML aliases (*name) are not '
                                  'supported by ROS 2 parameter files: write the value out')
     if document is None:
-        return {}
+        return []
     if not isinstance(document, dict):
         raise ParameterFileError(f'{path}: a parameter file maps node names to '
                                  f'{{ros__parameters: ...}}, got {type(document).__name__}')
-    nodes = {}
+    sections = []
     for key, section in document.items():
-        node = str(key).lstrip('/')
         if not isinstance(section, dict) or set(section) != {'ros__parameters'} or \
                 not isinstance(section['ros__parameters'], dict | None):
-            raise ParameterFileError(f'{path}: node {node!r}: expected exactly one key '
-                                     f'ros__parameters holding the parameters')
-        nodes[node] = dict(section['ros__parameters'] or {})
+            raise ParameterFileError(f'{path}: node {str(key).lstrip("/")!r}: expected exactly '
+                                     'one key ros__parameters holding the parameters')
+        sections.append((str(key), _flatten(section['ros__parameters'] or {})))
+    return sections
+
+
+def _flatten(values: dict, prefix: str = '') -> dict:
+    flat = {}
+    for name, value in values.items():
+        if isinstance(value, dict):
+            flat.update(_flatten(value, f'{prefix}{name}.'))
+        else:
+            flat[f'{prefix}{name}'] = value
+    return flat
+
+
+def load_parameter_file(path) -> dict[str, dict]:
+    """``{node name: {parameter: value}}`` of a ``ros__parameters`` YAML file.
+
+    Each section goes to the nodes of this package its key names, as ROS 2 applies it:
+    ``plant`` and ``/plant``, a namespaced ``/arm1/anat_controller``, a wildcard ``/**`` (to
+    every node, each taking the parameters it knows), later sections overriding earlier
+    ones. Only the structure is checked here; :func:`check_parameter_file` checks the rest.
+    """
+    nodes: dict[str, dict] = {}
+    for key, values in read_parameter_sections(path):
+        matched = section_nodes(key)
+        if matched is None:  # an unknown node: kept under its name for the check to name
+            nodes.setdefault(str(key).lstrip('/'), {}).update(values)
+            continue
+        for node in matched:
+            table = NODE_PARAMETERS[node]
+            given = values if not _is_wildcard(key) else {
+                name: value for name, value in values.items()
+                if name in table or name in BUILTIN_PARAMETERS}
+            nodes.setdefault(node, {}).update(given)
     return nodes
 
 
@@ -115,6 +189,51 @@ def _own(values: dict) -> dict:
     return {k: v for k, v in values.items() if k not in BUILTIN_PARAMETERS}
 
 
+def parameter_file_problems(path) -> list[str]:
+    """Every problem of a parameter file, each naming file, node and parameter (with the
+    closest known name for a misspelt one); empty for a file the nodes would accept.
+
+    Checks each section for the nodes its key names (:func:`section_nodes`): an unknown node
+    name; a parameter no node of a wildcard section knows, or one its node does not know; a
+    value its definition refuses or ROS 2 would refuse for its type.
+    """
+    path = Path(path)
+    try:
+        sections = read_parameter_sections(path)
+    except ParameterFileError as error:
+        return [str(error)]
+    problems = []
+    for key, values in sections:
+        matched = section_nodes(key)
+        if matched is None:
+            node = str(key).lstrip('/').rsplit('/', 1)[-1]
+            problems.append(f'{path}: node {str(key)!r} is none of this package\'s nodes '
+                            f'{sorted(NODE_PARAMETERS)}{suggestion(node, NODE_PARAMETERS)}')
+            continue
+        for name, value in _own(values).items():
+            knowing = [node for node in matched if name in NODE_PARAMETERS[node]]
+            if not knowing:
+                if len(matched) == 1:
+                    problems.append(f'{path}: ' + unknown_parameter_message(
+                        matched[0], name, NODE_PARAMETERS[matched[0]]))
+                else:
+                    every = {n for node in matched for n in NODE_PARAMETERS[node]}
+                    problems.append(f'{path}: section {key!r}: parameter {name!r} is a '
+                                    f'parameter of none of {matched}{suggestion(name, every)}')
+                continue
+            for node in knowing:
+                param = NODE_PARAMETERS[node][name]
+                try:
+                    param.validate(value)
+                except ValueError as error:
+                    problems.append(f'{path}: node {node!r}: {error}')
+                    continue
+                problem = ros_typing_problem(param, value)
+                if problem:
+                    problems.append(f'{path}: node {node!r}: {problem}')
+    return problems
+
+
 def check_parameter_file(path, build: bool = True) -> dict[str, dict]:
     """Load ``path`` and check every node, parameter and value against the definitions.
 
@@ -128,29 +247,20 @@ def check_parameter_file(path, build: bool = True) -> dict[str, dict]:
     Returns
     -------
     dict
-        ``{node: {parameter: value}}`` as in the file (values validated).
+        ``{node: {parameter: value}}`` as the nodes get it (:func:`load_parameter_file`).
 
     Raises
     ------
     ParameterFileError
-        ``<file>: node '<node>': parameter '<name>' ...``.
+        Every problem at once (:func:`parameter_file_problems`), one per line, each
+        ``<file>: node '<node>': parameter '<name>' ...``; :attr:`ParameterFileError.problems`
+        lists them.
     """
     path = Path(path)
+    problems = parameter_file_problems(path)
+    if problems:
+        raise ParameterFileError('\n'.join(problems), problems)
     nodes = load_parameter_file(path)
-    unknown = sorted(set(nodes) - set(NODE_PARAMETERS))
-    if unknown:
-        raise ParameterFileError(f'{path}: unknown node(s) {unknown}; known: '
-                                 f'{sorted(NODE_PARAMETERS)}')
-    for node, values in nodes.items():
-        table = NODE_PARAMETERS[node]
-        try:
-            validate_values(table, _own(values), node=node)
-        except ValueError as error:
-            raise ParameterFileError(f'{path}: node {node!r}: {error}') from None
-        for name, value in _own(values).items():
-            problem = ros_typing_problem(table[name], value)
-            if problem:
-                raise ParameterFileError(f'{path}: node {node!r}: {problem}')
     if build:
         check_nodes(nodes, path)
     return nodes

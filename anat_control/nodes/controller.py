@@ -140,7 +140,7 @@ from .conversions import (
     qos_profile,
     stamp_to_ns,
 )
-from .params import ParameterError, declare
+from .params import ParameterError, check_unknown_parameters, declare
 from .runtime import run, take_waiting, wait_for_acks
 
 CONTROLLER = NODE_PARAMETERS[topics.CONTROLLER_NODE]  # {name: Param}
@@ -337,6 +337,8 @@ class ControllerNode(LifecycleNode):
         """The parameters as they are now, checked; the core, the topics and the timer."""
         self._configure_error = None
         try:
+            check_unknown_parameters(self, CONTROLLER,
+                                     self.get_parameter('strict_parameters').value)
             checked = self._values()
             self._build_core(checked)
         except ParameterError as error:

@@ -13,6 +13,7 @@ from __future__ import annotations
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
+from ..configuration.files import unknown_parameter_message
 from ..params import Param
 from .runtime import ConfigurationError
 
@@ -45,3 +46,22 @@ def declare(node: Node, param: Param, default=None):
         return node.declare_parameter(param.name, _ros_value(value), descriptor(param)).value
     except Exception as error:  # rclpy raises several types for a value of the wrong type
         raise ParameterError(f'parameter {param.name!r}: {error}') from error
+
+
+def check_unknown_parameters(node: Node, table, strict: bool) -> list[str]:
+    """Warn about each parameter given to ``node`` (file or command line) that it did not
+    declare, with the closest known name; with ``strict`` refuse them (ParameterError).
+
+    ROS 2 keeps such values as overrides nobody reads, so a misspelt ``lamda2`` would leave
+    λ2 at its default without a word. rclpy has no public accessor for the overrides: they
+    are ``Node._parameter_overrides`` (what rcl parsed for this node: wildcard and namespaced
+    sections applied), and what the node declared is in its parameters.
+    """
+    given = getattr(node, '_parameter_overrides', {})
+    unknown = sorted(name for name in given if not node.has_parameter(name))
+    messages = [unknown_parameter_message(node.get_name(), name, table) for name in unknown]
+    if messages and strict:
+        raise ParameterError('; '.join(messages) + ' (strict_parameters is true)')
+    for message in messages:
+        node.get_logger().warning(message)
+    return messages

@@ -75,7 +75,7 @@ from ..control.qos import COMMAND_SUBSCRIPTION_QOS
 from ..control.stamp_clock import AgeLimit
 from ..sim.plant import Plant, SampleClock
 from .conversions import DIAGNOSTICS_DEPTH, diagnostic_array, qos_profile
-from .params import ParameterError, declare
+from .params import ParameterError, check_unknown_parameters, declare
 from .runtime import run, wait_for_acks
 
 RESEND_AFTER_S = 0.5  # lockstep: re-publish an unanswered state (a lost message)
@@ -166,6 +166,7 @@ class PlantNode(Node):
             self._names = plant_publish_order(checked, self._joints)
         except ValueError as error:
             raise ParameterError(str(error)) from error
+        check_unknown_parameters(self, PLANT, checked['strict_parameters'])
         for name in ('rate_hz', 'command_timeout_s', 'duration_s', 'start_on_first_command',
                      'start_subscribers', 'start_clock_subscribers', 'qos_reliability',
                      'command_max_age_s', 'diagnostics_period_s', 'on_command_timeout'):

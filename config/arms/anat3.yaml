@@ -25,6 +25,7 @@ plant:
     qos_reliability: reliable
     start_subscribers: 1       # publish nothing until joint_states has this many subscribers
     start_clock_subscribers: 0 # lockstep: and until /clock has this many
+    strict_parameters: false   # true: refuse a parameter the node does not know
     # Preset-driven (values of the paper preset shown):
     # rate_hz: 100.0
     # disturbance_scale: 1.0     # eq. (31)
@@ -79,6 +80,7 @@ anat_controller:
     diagnostics_period_s: 1.0  # /diagnostics; 0 = off
     state_qos: best_effort     # matches reliable and best-effort publishers
     profile_output: ""
+    strict_parameters: false   # true: refuse a parameter the node does not know
 
 recorder:
   ros__parameters:

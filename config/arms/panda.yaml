@@ -24,6 +24,7 @@ plant:
     qos_reliability: reliable
     start_subscribers: 1
     start_clock_subscribers: 0
+    strict_parameters: false   # true: refuse a parameter the node does not know
     disturbance_scale: 0.0     # no eq. (31) disturbance on a real arm
     inner_step_s: 0.001        # MuJoCo physics step (s), the model's own timestep
     # The reference's offset (Franka's "ready" pose) plus an initial error of 0.1 rad.
@@ -72,6 +73,7 @@ anat_controller:
     diagnostics_period_s: 1.0  # /diagnostics; 0 = off
     state_qos: best_effort
     profile_output: ""
+    strict_parameters: false   # true: refuse a parameter the node does not know
 
 recorder:
   ros__parameters:

@@ -25,6 +25,7 @@ plant:
     qos_reliability: reliable
     start_subscribers: 1
     start_clock_subscribers: 0
+    strict_parameters: false   # true: refuse a parameter the node does not know
     disturbance_scale: 0.0     # no eq. (31) disturbance on a real arm (see above)
     inner_step_s: 0.001        # MuJoCo physics step (s), the model's own timestep
     # The reference's offset plus an initial error like the paper's (0.1 rad): elbow bent,
@@ -74,6 +75,7 @@ anat_controller:
     diagnostics_period_s: 1.0  # /diagnostics; 0 = off
     state_qos: best_effort
     profile_output: ""
+    strict_parameters: false   # true: refuse a parameter the node does not know
 
 recorder:
   ros__parameters:
