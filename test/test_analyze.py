@@ -115,7 +115,9 @@ def test_missing_topics_and_paths_are_clear_errors(tmp_path, capsys):
         bag.write('/joint_states', joint_state(T0_NS, JOINTS, [0.0] * 3, [0.0] * 3), T0_NS)
     with pytest.raises(AnalysisError, match='/anat_controller/reference'):
         trace_from_bag(tmp_path / 'bag')
-    assert main([str(tmp_path / 'nowhere'), '--out', str(tmp_path / 'out')]) == 1
+    with pytest.raises(SystemExit) as exit_code:
+        main([str(tmp_path / 'nowhere'), '--out', str(tmp_path / 'out')])
+    assert exit_code.value.code == 2
     assert 'nowhere' in capsys.readouterr().err
 
 

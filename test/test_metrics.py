@@ -223,10 +223,24 @@ def test_write_json_refuses_extra_keys_that_shadow_a_law(tmp_path):
 def test_format_table_has_one_row_per_law_and_joint():
     table = metrics.format_table(_two_laws())
     lines = table.splitlines()
-    assert len(lines) == 2 + 2 * 3  # header, rule, rows
+    assert len(lines) == 3 + 2 * 3  # header, units, rule, rows
     assert 'rms|e|' in lines[0] and 'bound(20)' in lines[0]
+    assert '[rad]' in lines[1] and '[N·m]' in lines[1] and '[s]' in lines[1]
     smc_rows = [line for line in lines if line.lstrip().startswith('smc')]
-    assert len(smc_rows) == 3 and all(' - ' in row or row.endswith('-') for row in smc_rows)
+    # no surface S for SMC: the reaching columns and S(0) blank, never a made-up number
+    reaching = lines[0].index('t_reach')
+    assert len(smc_rows) == 3 and all(row[reaching:].strip() == '' for row in smc_rows)
     assert 'joint2' in table
     assert '5.00e-01' in table  # the reaching bound, engineering format
     assert len({len(line) for line in lines}) == 1  # aligned columns
+
+
+def test_format_table_leaves_the_reaching_time_blank_when_s_starts_on_the_surface():
+    results = _two_laws()
+    ntsosm = results['ntsosm']
+    ntsosm['s0'] = [0.0] * 3  # NTSOSM-TDE's zero_s0 start: S(0) = 0 by design
+    rows = [line for line in metrics.format_table(results).splitlines()
+            if line.startswith('ntsosm')]
+    header = metrics.format_table(results).splitlines()[0]
+    start, end = header.index('t_reach'), header.index('bound(20)') + len('bound(20)')
+    assert all(row[start - 1:end].strip() == '' for row in rows), rows

@@ -116,5 +116,6 @@ def test_the_command_line_writes_the_maps(tmp_path, capsys):
     out = capsys.readouterr().out
     assert 'STA-TDE' in out and (tmp_path / 'robustness_anat3.json').is_file()
     assert len(list(tmp_path.glob('robustness_anat3_*.png'))) == 4
-    assert cli.main(['--arm', 'no_such_arm', '--out', str(tmp_path),
-                     '--scheduler', 'serial']) == 2
+    with pytest.raises(SystemExit) as refused:  # one line, exit 2 (test_cli.py)
+        cli.main(['--arm', 'no_such_arm', '--out', str(tmp_path), '--scheduler', 'serial'])
+    assert refused.value.code == 2

@@ -172,6 +172,16 @@ def _reaching(t: np.ndarray, S: np.ndarray, switching_gain) -> dict:
     return {'reaching_time_s': times, 'reaching_bound_s': bounds, 's0': s0}
 
 
+#: The unit of each column of :func:`format_table` (a second header line).
+COLUMN_UNITS = {
+    'rms_after': 'rad', 'max_after': 'rad', 'convergence_time_s': 's',
+    'torque_tv_per_s': 'N·m/s', 'hf_power_share': '1', 'peak_torque': 'N·m',
+    'reaching_time_s': 's', 'reaching_bound_s': 's', 's0': 'rad/s²',
+}
+#: Columns that apply only to a law with a second-order surface S leaving S(0) ≠ 0.
+REACHING_COLUMNS = ('reaching_time_s', 'reaching_bound_s')
+
+
 def format_table(results: dict[str, dict]) -> str:
     """Plain-text table of :func:`compute` results, one row per (law, joint).
 
@@ -183,27 +193,38 @@ def format_table(results: dict[str, dict]) -> str:
     Returns
     -------
     str
-        Aligned columns, numbers as ``1.23e-04``, ``-`` where a value is undefined.
+        Aligned columns under a line of units, numbers as ``1.23e-04``; a blank cell where a
+        figure does not apply (no surface S for the law; the reaching time and its bound when
+        S starts on the surface, S(0) = 0, as NTSOSM-TDE's zero_s0 start does by design,
+        docs/offline.md), ``never`` for a convergence time never reached.
     """
     header = ['law', 'joint', *PER_JOINT_COLUMNS.values()]
+    units = ['', '', *(f'[{COLUMN_UNITS[key]}]' for key in PER_JOINT_COLUMNS)]
     rows = []
     for law, metrics in results.items():
         n = len(metrics['rms_after'])
         names = metrics.get('joint_names') or [f'j{i + 1}' for i in range(n)]
         for i in range(n):
             rows.append([law, str(names[i]),
-                         *(_engineering(metrics[key][i]) for key in PER_JOINT_COLUMNS)])
-    widths = [max(len(row[c]) for row in [header, *rows]) for c in range(len(header))]
+                         *(_cell(metrics, key, i) for key in PER_JOINT_COLUMNS)])
+    widths = [max(len(row[c]) for row in [header, units, *rows]) for c in range(len(header))]
     text_columns = 2  # law and joint read better left-aligned, numbers right-aligned
     lines = ['  '.join(cell.ljust(w) if c < text_columns else cell.rjust(w)
                        for c, (cell, w) in enumerate(zip(row, widths, strict=True)))
-             for row in [header, *rows]]
-    lines.insert(1, '  '.join('-' * w for w in widths))
+             for row in [header, units, *rows]]
+    lines.insert(2, '  '.join('-' * w for w in widths))
     return '\n'.join(lines)
 
 
-def _engineering(value) -> str:
-    return '-' if value is None else f'{value:.2e}'
+def _cell(metrics: dict, key: str, joint: int) -> str:
+    value = metrics[key][joint]
+    if key in REACHING_COLUMNS:
+        s0 = metrics['s0'][joint]
+        if s0 is None or s0 == 0:  # no surface, or S starts on it: nothing to reach
+            return ''
+    if value is None:
+        return 'never' if key == 'convergence_time_s' else ''
+    return f'{value:.2e}'
 
 
 def write_json(path, results: dict[str, dict], extra: dict | None = None) -> Path:

@@ -17,7 +17,6 @@ same conversions as the controller node (an effort limit of 0 there means none),
 """
 from __future__ import annotations
 
-import argparse
 import json
 import math
 from pathlib import Path
@@ -31,6 +30,7 @@ from ..bag.reader import BagFormatError, read_bag
 from ..configuration import controller_joints, controller_law_settings, load_parameter_file
 from ..laws import LAWS, LawSettings
 from ..topics import CONTROLLER_NODE, SETTINGS_TOPIC, SIGNALS_TOPIC
+from .cli import ToolParser
 
 DEFAULT_LAW = 'ntsosm'
 
@@ -213,16 +213,19 @@ def run_settings(contents, config: Path | None, law: str | None) -> tuple[dict, 
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog='analyze', description=__doc__.splitlines()[0])
+    parser = ToolParser('analyze', __doc__)
     parser.add_argument('bag', type=Path, help='bag directory or .mcap file')
-    parser.add_argument('--out', type=Path, default=Path('out/analysis'))
+    parser.add_argument('--out', type=Path, default=Path('out/analysis'),
+                        help='directory for metrics.json and the figures')
     parser.add_argument('--law', choices=LAWS,
                         help='the law the controller ran (labels and the reaching bound); '
                              f'default: the one recorded in the bag, else {DEFAULT_LAW}')
     parser.add_argument('--config', type=Path,
                         help="for bags without recorded settings: the parameters YAML whose "
                              "anat_controller gains the run used (default: the paper's)")
-    parser.add_argument('--settle-time', type=float, default=5.0)
+    parser.add_argument('--settle-time', type=float, default=5.0,
+                        help='start of the steady-state window of the metrics (s, from the '
+                             'first state)')
     args = parser.parse_args(argv)
     try:
         contents = read_bag(args.bag)
@@ -236,8 +239,7 @@ def main(argv=None) -> int:
         report({law: trace}, args.out, settle_time=args.settle_time,
                extra={'message_counts': contents.counts, **extra})
     except (OSError, BagFormatError, AnalysisError, ValueError) as error:
-        print(f'analyze: {error}', file=sys.stderr)
-        return 1
+        parser.error(str(error))
     return 0
 
 

@@ -22,7 +22,6 @@ preset with its own reference (``quintic``) also sets the controller's.
 """
 from __future__ import annotations
 
-import argparse
 from datetime import datetime, timezone
 import os
 from pathlib import Path
@@ -47,6 +46,7 @@ from ..configuration import (
 )
 from ..laws import LAWS
 from ..sim.scenario import SCENARIOS
+from .cli import ToolParser, positive_float
 
 NODES = ('recorder', 'controller', 'plant')
 CONTROLLER_TOPICS = topics.CONTROLLER_TOPICS
@@ -299,23 +299,27 @@ def resolve(args, parser) -> None:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog='bringup', description=__doc__.splitlines()[0])
+    parser = ToolParser('bringup', __doc__)
     stamp = datetime.now(timezone.utc).strftime('%Y%m%d-%H%M%S')
     parser.add_argument('--arm', default=None,
                         help=f'{" | ".join(ARM_NAMES)} | a URDF/MJCF file (default: anat3, '
                              'or the --config file\'s); picks config/arms/<arm>.yaml')
-    parser.add_argument('--duration', type=float, default=20.0, help='plant time (s)')
+    parser.add_argument('--duration', type=positive_float, default=20.0,
+                        help='plant time of the run (s)')
     parser.add_argument('--lockstep', action='store_true',
                         help='step plant and controller in lockstep (fast, repeatable)')
-    parser.add_argument('--law', choices=LAWS, default='ntsosm')
-    parser.add_argument('--rate', type=float, default=None,
-                        help="state rate (Hz); default: the file's, else the scenario's")
+    parser.add_argument('--law', choices=LAWS, default='ntsosm', help='the control law')
+    parser.add_argument('--rate', type=positive_float, default=None,
+                        help="state rate (Hz, 1 to 10000); default: the file's, else the "
+                             "scenario's")
     parser.add_argument('--scenario', choices=sorted(SCENARIOS), default=None,
                         help="scenario preset; default: the file's (paper)")
-    parser.add_argument('--out', type=Path, default=Path('out') / f'run-{stamp}')
+    parser.add_argument('--out', type=Path, default=None,
+                        help='run directory: bag, logs, analysis (default: out/run-<UTC time>)')
     parser.add_argument('--config', type=Path, default=None,
                         help='parameter file (default: config/arms/<arm>.yaml of the package)')
     args = parser.parse_args(argv)
+    args.out = args.out or Path('out') / f'run-{stamp}'
     args.arm_given = args.arm is not None
     args.arm = args.arm or 'anat3'
     if not (args.duration > 0 and (args.rate is None or 1 <= args.rate <= 10000)):

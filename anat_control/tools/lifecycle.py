@@ -19,7 +19,6 @@ The ROS side is :mod:`anat_control.nodes.lifecycle_client`, whose
 """
 from __future__ import annotations
 
-import argparse
 import sys
 
 from ..nodes.lifecycle_client import (
@@ -29,18 +28,18 @@ from ..nodes.lifecycle_client import (
     TRANSITIONS,
     run_transitions,
 )
+from .cli import ToolParser, positive_float
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(
-        prog='python -m anat_control.lifecycle', description=__doc__.split('\n\n')[0])
+    parser = ToolParser('lifecycle', __doc__)
     parser.add_argument('transitions', nargs='+', metavar='TRANSITION',
                         choices=(*TRANSITIONS, 'get'),
                         help=f"'get' or transitions to take in order: {', '.join(TRANSITIONS)}")
     parser.add_argument('--node', default=DEFAULT_NODE,
-                        help=f'the managed node (default {DEFAULT_NODE})')
-    parser.add_argument('--timeout', type=float, default=10.0,
-                        help='seconds to wait for the node and each answer (default 10)')
+                        help='the managed node')
+    parser.add_argument('--timeout', type=positive_float, default=10.0,
+                        help='seconds to wait for the node and each answer')
     try:
         args = parser.parse_args(argv)
     except SystemExit as exit_:

@@ -1,6 +1,6 @@
 """robustness: maps of tracking and torque smoothness for five laws, against four perturbations.
 
-``python -m anat_control.robustness --arm anat3 --out DIR`` runs the robustness lab
+``robustness --arm anat3 --out DIR`` runs the robustness lab
 (:mod:`anat_control.tuning.robustness`): NTSOSM-TDE, SMC-TDE, TDC, STA-TDE and computed
 torque with the nominal model (+10 % on every mass and inertia by default) over two maps,
 payload × friction and control rate × sensor noise, and writes ``DIR/robustness_<arm>.json``
@@ -12,11 +12,11 @@ same numbers whatever the number of workers. Results: docs/robustness.md.
 """
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 import sys
 import time
 
+from ..tuning.engine import EngineError
 from ..tuning.robustness import (
     BUDGETS,
     DEFAULT_MODEL_ERROR,
@@ -26,39 +26,37 @@ from ..tuning.robustness import (
     summary,
     write_results,
 )
+from .cli import LOCAL, SCHEDULER_HELP, ToolParser, positive_int, scheduler_argument
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog='python -m anat_control.robustness',
-                                     description=__doc__.splitlines()[0])
+    parser = ToolParser('robustness', __doc__)
     parser.add_argument('--arm', default='anat3',
-                        help='anat3 (default), ur5e, panda or a URDF/MJCF file')
+                        help='anat3, ur5e, panda or a URDF/MJCF file')
     parser.add_argument('--out', type=Path, default=Path('out/robustness'),
-                        help='output directory (default out/robustness)')
+                        help='directory for robustness_<arm>.json and the figures')
     parser.add_argument('--budget', choices=sorted(BUDGETS), default='small',
                         help='small: 2 values per axis, 10 s runs; full: 6 per axis, 20 s')
-    parser.add_argument('--scheduler', default=None,
-                        help="a Dask scheduler address (tcp://host:port), or 'serial' to run "
-                             'in this process; default: a local cluster')
-    parser.add_argument('--workers', type=int, default=None,
+    parser.add_argument('--scheduler', type=scheduler_argument, default=LOCAL,
+                        help=SCHEDULER_HELP)
+    parser.add_argument('--workers', type=positive_int, default=None,
                         help='workers of the local cluster (default: the CPU count)')
     parser.add_argument('--laws', nargs='+', choices=LAB_LAWS, default=list(LAB_LAWS),
-                        help='the laws to map (default: all five)')
+                        help='the laws to map')
     parser.add_argument('--model-error', type=float, default=DEFAULT_MODEL_ERROR,
-                        help='computed torque model error e: every mass and inertia '
-                             f'× (1 + e) (default {DEFAULT_MODEL_ERROR:g})')
-    parser.add_argument('--seed', type=int, default=0, help='base seed (default 0)')
+                        help='computed torque model error e (a fraction): every mass and '
+                             'inertia x (1 + e)')
+    parser.add_argument('--seed', type=int, default=0, help='base seed of the runs')
+    parser.add_argument('--quiet', action='store_true',
+                        help='no progress bar (none either when stdout is not a terminal)')
     args = parser.parse_args(argv)
-    if args.workers is not None and args.workers < 1:
-        parser.error('--workers must be >= 1')
     started = time.perf_counter()
     try:
         with make_engine(args.scheduler, args.workers) as engine:
             result = robustness_maps(args.arm, args.budget, engine=engine, laws=args.laws,
                                      model_error=args.model_error, seed=args.seed)
-    except (ValueError, FileNotFoundError) as error:
-        print(f'error: {error}', file=sys.stderr)
-        return 2
+    except (ValueError, FileNotFoundError, EngineError) as error:
+        parser.error(str(error))
     written = write_results(result, args.out)
     print('\n'.join(summary(result)))
     print(f'{result["runs"]} runs of {result["duration_s"]:g} s on {result["workers"]} '

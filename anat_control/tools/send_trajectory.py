@@ -50,6 +50,7 @@ from ..reference.trajectory import (
     load_waypoints,
     seconds_to_ns,
 )
+from .cli import ToolParser
 
 EXIT_SUCCEEDED = 0
 EXIT_FAILED = 1       # aborted, refused or replaced
@@ -76,8 +77,8 @@ class UsageError(ValueError):
 
 # --- arguments → goal (pure) -----------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog='send_trajectory', description=__doc__.splitlines()[0],
+    parser = ToolParser(
+        'send_trajectory', __doc__.splitlines()[0],
         epilog='Exit status: 0 succeeded, 1 aborted/refused/replaced, 2 bad arguments, '
                '3 timeout.')
     what = parser.add_mutually_exclusive_group(required=True)

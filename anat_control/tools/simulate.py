@@ -14,7 +14,6 @@ writes ``DIR/metrics.json`` and the figures.
 """
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 import sys
 import time
@@ -31,6 +30,7 @@ from ..configuration import (
 from ..laws import INTEGRATION_CONSTANTS, LAWS, LawSettings
 from ..sim.scenario import SCENARIOS, Scenario, get_scenario
 from ..sim.simulate import run_laws
+from .cli import ToolParser, positive_float
 
 
 def setup(args) -> tuple[Scenario, LawSettings]:
@@ -60,24 +60,33 @@ def setup(args) -> tuple[Scenario, LawSettings]:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(
-        prog='python -m anat_control.simulate', description=__doc__.splitlines()[0])
+    parser = ToolParser('simulate', __doc__)
     parser.add_argument('--arm', help='anat3, ur5e, panda or a URDF/MJCF file (default: the '
                                       "paper's presets on ANAT-3)")
     parser.add_argument('--config', type=Path,
                         help='a parameter file with plant and anat_controller sections '
                              '(default with --arm NAME: config/arms/NAME.yaml)')
-    parser.add_argument('--scenario', default='paper', choices=sorted(SCENARIOS))
-    parser.add_argument('--law', default='all', choices=(*LAWS, 'all'))
-    parser.add_argument('--out', type=Path, default=Path('out/simulate'))
-    parser.add_argument('--duration', type=float, help='override the scenario duration (s)')
-    parser.add_argument('--rate', type=float, help='override the control rate (Hz)')
+    parser.add_argument('--scenario', default='paper', choices=sorted(SCENARIOS),
+                        help='preset: its perturbations (payload, friction, noise, jitter) '
+                             'and, without --arm/--config, its arm, gains and reference')
+    parser.add_argument('--law', default='all', choices=(*LAWS, 'all'),
+                        help='the law to run, or all of them side by side')
+    parser.add_argument('--out', type=Path, default=Path('out/simulate'),
+                        help='directory for metrics.json and the figures')
+    parser.add_argument('--duration', type=positive_float,
+                        help="plant time of the run (s); default: the scenario's")
+    parser.add_argument('--rate', type=positive_float,
+                        help="control rate (Hz); default: the scenario's")
     parser.add_argument('--integration-constant', choices=INTEGRATION_CONSTANTS,
                         default='zero_s0', help="NTSOSM-TDE's S(0) handling (docs/method.md)")
-    parser.add_argument('--settle-time', type=float, default=5.0)
+    parser.add_argument('--settle-time', type=float, default=5.0,
+                        help='start of the steady-state window of the metrics (s)')
     args = parser.parse_args(argv)
     try:
         scenario, base = setup(args)
+        if not scenario.duration > args.settle_time:
+            raise ValueError(f'the run ({scenario.duration:g} s) must last longer than '
+                             f'--settle-time ({args.settle_time:g} s)')
     except (ValueError, ParameterFileError) as error:
         parser.error(str(error))
     laws = LAWS if args.law == 'all' else (args.law,)

@@ -33,7 +33,6 @@ Exit status: 0 written, 2 bad arguments or a file that does not check.
 """
 from __future__ import annotations
 
-import argparse
 from dataclasses import asdict
 import math
 from pathlib import Path
@@ -60,6 +59,8 @@ from ..reference.trajectory import TrajectoryGoal, load_waypoints, waypoints_ref
 from ..sim.simulate import simulate
 from ..tuning import report as reports
 from ..tuning import search as searching
+from ..tuning.engine import EngineError
+from .cli import LOCAL, SCHEDULER_HELP, ToolParser, positive_float, positive_int, scheduler_argument
 
 REFERENCES = ('sinusoid', 'quintic')
 # Controller parameters a reference file may give.
@@ -202,9 +203,9 @@ def cost_text(cost) -> str:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog='python -m anat_control.tune',
-                                     description=__doc__.splitlines()[0])
-    parser.add_argument('--arm', required=True, help='anat3, ur5e, panda or a URDF/MJCF file')
+    parser = ToolParser('tune', __doc__)
+    parser.add_argument('--arm', default='anat3',
+                        help='anat3, ur5e, panda or a URDF/MJCF file')
     parser.add_argument('--config', type=Path,
                         help='the parameter file to start from (default with --arm NAME: '
                              'config/arms/NAME.yaml)')
@@ -212,28 +213,33 @@ def main(argv=None) -> int:
                         help='sinusoid (the file\'s), quintic, a waypoint file (.csv, or '
                              'YAML with joint_names and points, as send_trajectory --file), '
                              'or a YAML file of reference parameters')
-    parser.add_argument('--out', type=Path, default=Path('out/tune'))
-    parser.add_argument('--budget', choices=sorted(searching.BUDGETS), default='small')
-    parser.add_argument('--seed', type=int, default=0)
-    parser.add_argument('--scheduler', default=None,
-                        help="engine: none = a local cluster, 'serial', or tcp://host:port")
-    parser.add_argument('--workers', type=int, default=None,
+    parser.add_argument('--out', type=Path, default=Path('out/tune'),
+                        help='directory for params.yaml, report.md, report.json, figures')
+    parser.add_argument('--budget', choices=sorted(searching.BUDGETS), default='small',
+                        help='search size: small (a quick check, short runs) or full')
+    parser.add_argument('--seed', type=int, default=0,
+                        help='seed of the perturbed runs and of the search')
+    parser.add_argument('--scheduler', type=scheduler_argument, default=LOCAL,
+                        help=SCHEDULER_HELP)
+    parser.add_argument('--workers', type=positive_int, default=None,
                         help='local cluster workers (default: the CPU count)')
     parser.add_argument('--aggregate', choices=searching.AGGREGATES, default='worst',
                         help='cost over the Monte-Carlo runs: worst (max) or mean')
-    parser.add_argument('--duration', type=float,
+    parser.add_argument('--duration', type=positive_float,
                         help=f'plant time of each run (s); default the file\'s (full budget) '
                              f'or {SMALL_DURATION_S:g} s (small)')
-    parser.add_argument('--settle-time', type=float, default=5.0)
-    parser.add_argument('--rule-samples', type=int, default=2000)
+    parser.add_argument('--settle-time', type=float, default=5.0,
+                        help='start of the steady-state window of the cost (s)')
+    parser.add_argument('--rule-samples', type=positive_int, default=2000,
+                        help='poses sampled over the workspace for the M-bar rule figure')
+    parser.add_argument('--quiet', action='store_true',
+                        help='no progress bar (none either when stdout is not a terminal)')
     args = parser.parse_args(argv)
-    command = 'python -m anat_control.tune ' + shlex.join(
+    command = 'tune ' + shlex.join(
         sys.argv[1:] if argv is None else list(argv))
     started = time.perf_counter()
     budget = searching.BUDGETS[args.budget]
     try:
-        if args.workers is not None and args.workers < 1:
-            raise ValueError('--workers must be >= 1')
         nodes, source = base_nodes(args)
         scenario, base = offline_run_nodes(nodes, source)
         arm = load_arm(scenario.arm)
@@ -273,32 +279,35 @@ def main(argv=None) -> int:
           f'{1 / scenario.control_period:g} Hz, {len(specs)} perturbed runs per candidate, '
           f'budget {budget.name}', flush=True)
 
-    with searching.Engine(args.scheduler, args.workers) as engine:
-        start = searching.start_candidate(problem)
-        problem = searching.with_torque_scale(problem, engine, start)
-        result = searching.search(problem, engine, budget, args.seed,
-                                  extra=[] if own is None else [own],
-                                  log=lambda text: print(text, flush=True))
-        best = result.best
-        print(f'search: {len(result.history)} candidates in {result.wall_s:.1f} s; best cost '
-              f'{best.cost:.4g}, {best.passed}/{best.runs} runs pass', flush=True)
+    try:
+        with searching.Engine(args.scheduler, args.workers) as engine:
+            start = searching.start_candidate(problem)
+            problem = searching.with_torque_scale(problem, engine, start)
+            result = searching.search(problem, engine, budget, args.seed,
+                                      extra=[] if own is None else [own],
+                                      log=lambda text: print(text, flush=True))
+            best = result.best
+            print(f'search: {len(result.history)} candidates in {result.wall_s:.1f} s; best cost '
+                  f'{best.cost:.4g}, {best.passed}/{best.runs} runs pass', flush=True)
 
-        # The validation set: the same kinds of perturbation, other random draws.
-        v_labels, v_specs = searching.tuning_set(scenario, n, budget.validation_runs,
-                                                 args.seed + VALIDATION_SEED_OFFSET,
-                                                 budget.named)
-        paper = searching.Candidate(m_bar=(searching.PAPER_M_BAR,) * n, **searching.PAPER_GAINS)
-        sets = {'tuned': (best.candidate, best.terminal_gain_limit),
-                "paper's": (paper, 0.0),
-                'start': (start, result.start.terminal_gain_limit),
-                'file': (own, float(np.max(base.terminal_gain_limit)))}
-        if own is None:
-            del sets['file']
-        settings = [searching.law_settings(problem, c, t) for c, t in sets.values()]
-        v_started = time.perf_counter()
-        metrics = searching.evaluate_settings(engine, scenario, settings, v_specs,
-                                              cost.settle_time_s)
-        v_wall = time.perf_counter() - v_started
+            # The validation set: the same kinds of perturbation, other random draws.
+            v_labels, v_specs = searching.tuning_set(scenario, n, budget.validation_runs,
+                                                     args.seed + VALIDATION_SEED_OFFSET,
+                                                     budget.named)
+            paper = searching.Candidate(m_bar=(searching.PAPER_M_BAR,) * n, **searching.PAPER_GAINS)
+            sets = {'tuned': (best.candidate, best.terminal_gain_limit),
+                    "paper's": (paper, 0.0),
+                    'start': (start, result.start.terminal_gain_limit),
+                    'file': (own, float(np.max(base.terminal_gain_limit)))}
+            if own is None:
+                del sets['file']
+            settings = [searching.law_settings(problem, c, t) for c, t in sets.values()]
+            v_started = time.perf_counter()
+            metrics = searching.evaluate_settings(engine, scenario, settings, v_specs,
+                                                  cost.settle_time_s)
+            v_wall = time.perf_counter() - v_started
+    except EngineError as error:  # an unreachable scheduler, a cluster that died
+        parser.error(str(error))
     validation = {'labels': v_labels, 'seed': args.seed + VALIDATION_SEED_OFFSET,
                   'wall_s': v_wall, 'specs': [asdict(s) for s in v_specs],
                   'sets': {name: validation_table(problem, v_labels, m)

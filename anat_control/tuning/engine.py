@@ -33,6 +33,11 @@ import time
 WORKER_ENVIRONMENT = {'NUMBA_NUM_THREADS': '1', 'OMP_NUM_THREADS': '1',
                       'OPENBLAS_NUM_THREADS': '1', 'MKL_NUM_THREADS': '1'}
 SERIAL = 'serial'
+CONNECT_TIMEOUT_S = 10  # a scheduler address that does not answer: an error after this (s)
+
+
+class EngineError(RuntimeError):
+    """The cluster cannot be reached or started, or lost its workers; a one-line message."""
 
 
 def chunks(items: Sequence, size: int) -> list[list]:
@@ -159,6 +164,19 @@ class Engine:
             raise RuntimeError('the Engine needs Dask distributed: pip install '
                                '"dask[distributed]" (or use scheduler="serial")') from error
         started = time.perf_counter()
+        try:
+            self._connect(Client, LocalCluster)
+        except (OSError, TimeoutError) as error:  # TimeoutError: no scheduler at the address
+            self.close()
+            where = 'start a local Dask cluster' if self.local else \
+                f'reach the Dask scheduler at {self.scheduler}'
+            reason = ' '.join(str(error).split()) or type(error).__name__
+            raise EngineError(f'cannot {where}: {reason}') from None
+        if self._warm:
+            self._client.run(warm_worker, None if self._warm is True else self._warm)
+        self.start_time_s = time.perf_counter() - started
+
+    def _connect(self, Client, LocalCluster) -> None:  # noqa: N803 (the classes, passed in)
         if self.local:
             self._cluster = LocalCluster(
                 n_workers=self.workers, threads_per_worker=1, processes=True,
@@ -172,10 +190,7 @@ class Engine:
                 env=dict(WORKER_ENVIRONMENT))
             self._client = Client(self._cluster)
         else:
-            self._client = Client(self.scheduler)
-        if self._warm:
-            self._client.run(warm_worker, None if self._warm is True else self._warm)
-        self.start_time_s = time.perf_counter() - started
+            self._client = Client(self.scheduler, timeout=CONNECT_TIMEOUT_S)
 
     def close(self) -> None:
         """Stop the local cluster (or disconnect from the scheduler); a later map restarts."""
@@ -252,4 +267,5 @@ def run_specs_task(task: tuple):
     return run_specs(scenario, settings, specs, settle_time_s)
 
 
-__all__ = ['Engine', 'WORKER_ENVIRONMENT', 'chunks', 'echo', 'run_specs_task', 'warm_worker']
+__all__ = ['Engine', 'EngineError', 'WORKER_ENVIRONMENT', 'chunks', 'echo', 'run_specs_task',
+           'warm_worker']
