@@ -42,6 +42,8 @@ setup(
         # the tuning lab's engine (a local Dask cluster by default; docs/lab.md)
         'dask>=2024.1',
         'distributed>=2024.1',
+        # progress bars of tune and robustness (runs done / total, elapsed, estimate)
+        'tqdm>=4.60',
     ],
     python_requires='>=3.10',
     zip_safe=False,  # the arm model and parameter files are opened by path

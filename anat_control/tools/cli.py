@@ -7,12 +7,14 @@ one-line errors with exit code 2.
   (``simulate: error: ... (see simulate --help)``) with exit code 2;
 * :func:`scheduler_argument`: ``--scheduler`` of ``tune`` and ``robustness`` (``local``,
   ``serial`` or a Dask scheduler address);
-* :func:`positive_float`, :func:`positive_int`: values that must be > 0.
+* :func:`positive_float`, :func:`positive_int`: values that must be > 0;
+* :func:`show_progress`: whether a long tool shows its progress bar.
 """
 from __future__ import annotations
 
 import argparse
 import re
+import sys
 
 SCHEDULER_HELP = ("where the runs go: local (a Dask cluster on this machine, --workers "
                   "processes), serial (this process, one run after another) or the address "
@@ -90,3 +92,14 @@ def positive_int(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f'{text!r} must be >= 1')
     return value
+
+
+def show_progress(quiet: bool) -> bool:
+    """A progress bar unless ``--quiet`` or stdout or stderr (where the bar goes) is not a
+    terminal (a log file, a pipe, a test)."""
+    return not quiet and sys.stdout.isatty() and sys.stderr.isatty()
+
+
+def say(text: str) -> None:
+    """A line on stdout at once (the engine's note on where the cluster is)."""
+    print(text, flush=True)

@@ -26,7 +26,15 @@ from ..tuning.robustness import (
     summary,
     write_results,
 )
-from .cli import LOCAL, SCHEDULER_HELP, ToolParser, positive_int, scheduler_argument
+from .cli import (
+    LOCAL,
+    SCHEDULER_HELP,
+    ToolParser,
+    positive_int,
+    say,
+    scheduler_argument,
+    show_progress,
+)
 
 
 def main(argv=None) -> int:
@@ -52,7 +60,8 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     started = time.perf_counter()
     try:
-        with make_engine(args.scheduler, args.workers) as engine:
+        with make_engine(args.scheduler, args.workers, progress=show_progress(args.quiet),
+                         log=None if args.quiet else say) as engine:
             result = robustness_maps(args.arm, args.budget, engine=engine, laws=args.laws,
                                      model_error=args.model_error, seed=args.seed)
     except (ValueError, FileNotFoundError, EngineError) as error:

@@ -60,7 +60,16 @@ from ..sim.simulate import simulate
 from ..tuning import report as reports
 from ..tuning import search as searching
 from ..tuning.engine import EngineError
-from .cli import LOCAL, SCHEDULER_HELP, ToolParser, positive_float, positive_int, scheduler_argument
+from .cli import (
+    LOCAL,
+    SCHEDULER_HELP,
+    ToolParser,
+    positive_float,
+    positive_int,
+    say,
+    scheduler_argument,
+    show_progress,
+)
 
 REFERENCES = ('sinusoid', 'quintic')
 # Controller parameters a reference file may give.
@@ -280,7 +289,8 @@ def main(argv=None) -> int:
           f'budget {budget.name}', flush=True)
 
     try:
-        with searching.Engine(args.scheduler, args.workers) as engine:
+        with searching.Engine(args.scheduler, args.workers, progress=show_progress(args.quiet),
+                              log=None if args.quiet else say) as engine:
             start = searching.start_candidate(problem)
             problem = searching.with_torque_scale(problem, engine, start)
             result = searching.search(problem, engine, budget, args.seed,

@@ -26,6 +26,7 @@ import contextlib
 import logging
 import math
 import os
+import shutil
 import time
 
 #: The environment of a local worker: one thread per library (the workers are the
@@ -102,6 +103,12 @@ class Engine:
     warm : bool or list of str
         Load the compiled kernels on every worker when the cluster starts: True (default)
         those of the default law, a list those of the laws named, False none.
+    progress : bool
+        Show each map's progress (runs done / total, elapsed, an estimate of the rest) on
+        stderr with tqdm; the tools turn it off under ``--quiet`` and when stdout or stderr is
+        not a terminal (:func:`anat_control.tools.cli.show_progress`).
+    log : callable, optional
+        Told where the cluster is (workers, dashboard address) when it starts.
 
     Notes
     -----
@@ -109,7 +116,8 @@ class Engine:
     """
 
     def __init__(self, scheduler: str | None = None, workers: int | None = None,
-                 warm: bool | Sequence[str] = True):
+                 warm: bool | Sequence[str] = True, progress: bool = False,
+                 log: Callable[[str], None] | None = None):
         if scheduler is not None and (not isinstance(scheduler, str) or not scheduler):
             raise ValueError(f"scheduler must be None, 'serial' or a Dask scheduler address "
                              f"such as 'tcp://host:8786', got {scheduler!r}")
@@ -121,6 +129,9 @@ class Engine:
         self._cluster = None
         self._client = None
         self.start_time_s = None  # how long starting (and warming) the cluster took
+        self.progress = progress
+        self._log = log
+        self.dashboard: str | None = None  # the Dask dashboard's address, when there is one
 
     # --- life cycle -----------------------------------------------------------------------
 
@@ -172,6 +183,12 @@ class Engine:
                 f'reach the Dask scheduler at {self.scheduler}'
             reason = ' '.join(str(error).split()) or type(error).__name__
             raise EngineError(f'cannot {where}: {reason}') from None
+        self.dashboard = _dashboard_link(self._client)
+        if self._log is not None:
+            kind = (f'a local Dask cluster of {self.workers} worker(s)' if self.local
+                    else f'the Dask scheduler at {self.scheduler}')
+            self._log(f'engine: {kind}; ' + (f'dashboard {self.dashboard}' if self.dashboard
+                      else 'no dashboard (Dask shows one when bokeh is installed)'))
         if self._warm:
             self._client.run(warm_worker, None if self._warm is True else self._warm)
         self.start_time_s = time.perf_counter() - started
@@ -181,8 +198,8 @@ class Engine:
             self._cluster = LocalCluster(
                 n_workers=self.workers, threads_per_worker=1, processes=True,
                 host='127.0.0.1', silence_logs=logging.ERROR,
-                # no dashboard, and the scheduler's HTTP endpoints on a free port (not 8787,
-                # which another cluster on the machine may hold)
+                # the scheduler's dashboard (when bokeh is installed) and HTTP endpoints on a
+                # free port (not 8787, which another cluster on the machine may hold)
                 dashboard_address=None, worker_dashboard_address=None,
                 scheduler_kwargs={'dashboard_address': ':0'},
                 # set in each worker before it runs a task (not in this process: numba
@@ -214,25 +231,52 @@ class Engine:
 
     # --- work -----------------------------------------------------------------------------
 
-    def map(self, fn: Callable, items: Sequence) -> list:
+    def map(self, fn: Callable, items: Sequence, sizes: Sequence[int] | None = None,
+            label: str = 'runs') -> list:
         """``fn(item)`` for each item, the results in item order.
 
         ``fn`` must be a module-level function (it is pickled by name for the workers). An
-        exception in a task is raised here (the first in item order, for serial).
+        exception in a task is raised here (the first in item order, for serial). ``sizes``:
+        how many runs each item holds, for the progress bar (default 1 each), counted as
+        ``label``.
         """
         items = list(items)
-        if self.serial:
-            return [fn(item) for item in items]
         if not items:
             return []
-        client = self.client
-        # pure=False: every item is a task of its own (no hashing of the items, no merging of
-        # equal ones); gather returns them in submission order.
-        futures = client.map(fn, items, pure=False)
+        sizes = [1] * len(items) if sizes is None else list(sizes)
+        bar = self._progress_bar(sum(sizes), label)
         try:
-            return client.gather(futures)
+            if self.serial:
+                results = []
+                for item, size in zip(items, sizes, strict=True):
+                    results.append(fn(item))
+                    bar.update(size)
+                return results
+            client = self.client
+            # pure=False: every item is a task of its own (no hashing of the items, no
+            # merging of equal ones); gather returns them in submission order.
+            futures = client.map(fn, items, pure=False)
+            try:
+                if not bar.disable:
+                    from distributed import as_completed
+
+                    size_of = {future.key: size
+                               for future, size in zip(futures, sizes, strict=True)}
+                    for future in as_completed(futures):
+                        bar.update(size_of[future.key])
+                return client.gather(futures)
+            finally:
+                del futures
         finally:
-            del futures
+            bar.close()
+
+    def _progress_bar(self, total: int, label: str):
+        """A tqdm bar on stderr (shown at once, before a cluster starts), or a disabled one."""
+        from tqdm import tqdm
+
+        # shutil's width: 80 columns where the terminal reports none (tqdm would draw nothing)
+        return tqdm(total=total, unit=label.split()[-1], desc=label, disable=not self.progress,
+                    ncols=shutil.get_terminal_size().columns, leave=False)
 
     def default_chunk(self, count: int, per_worker: int = 4, largest: int = 256) -> int:
         """A chunk size that gives each worker about ``per_worker`` tasks of ``count`` runs
@@ -256,7 +300,19 @@ class Engine:
             return run_specs(scenario, settings, specs, settle_time_s)
         size = chunk_size or self.default_chunk(len(specs))
         tasks = [(scenario, settings, part, settle_time_s) for part in chunks(specs, size)]
-        return RunMetrics.concatenate(self.map(run_specs_task, tasks))
+        return RunMetrics.concatenate(self.map(run_specs_task, tasks,
+                                               sizes=[len(task[2]) for task in tasks]))
+
+
+def _dashboard_link(client) -> str | None:
+    """The dashboard's address, if the scheduler serves one (it needs bokeh)."""
+    try:
+        import bokeh  # noqa: F401 (only whether it is there)
+    except ImportError:
+        return None
+    with contextlib.suppress(Exception):  # an old scheduler without the information
+        return client.dashboard_link
+    return None
 
 
 def run_specs_task(task: tuple):

@@ -223,10 +223,11 @@ def run_chunk(task: dict) -> RunMetrics:
                      settle_time_s=task['settle_time_s'])
 
 
-def make_engine(scheduler: str | None = None, workers: int | None = None) -> Engine:
+def make_engine(scheduler: str | None = None, workers: int | None = None,
+                **options) -> Engine:
     """The :class:`~anat_control.tuning.engine.Engine` the lab runs on, its workers warmed
-    with the TDE laws' compiled kernels."""
-    return Engine(scheduler=scheduler, workers=workers, warm=list(TDE_LAWS))
+    with the TDE laws' compiled kernels (``options``: the Engine's progress and log)."""
+    return Engine(scheduler=scheduler, workers=workers, warm=list(TDE_LAWS), **options)
 
 
 # --- the maps -----------------------------------------------------------------------------
@@ -312,7 +313,8 @@ def robustness_maps(arm: str = 'anat3', budget: Budget | str = 'small', engine=N
     engine = engine or Engine(SERIAL)
     started = time.perf_counter()
     try:
-        results = engine.map(run_chunk, tasks)
+        results = engine.map(run_chunk, tasks, sizes=[len(task['specs']) for task in tasks],
+                             label='robustness runs')
     finally:
         if own_engine:
             engine.close()

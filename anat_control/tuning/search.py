@@ -320,7 +320,7 @@ def evaluate_settings(engine: Engine, scenario: Scenario, settings_list: Sequenc
     pieces = chunks(specs, size)
     tasks = [(scenario, settings, piece, settle_time_s) for settings in settings_list
              for piece in pieces]
-    results = engine.map(run_specs_task, tasks)
+    results = engine.map(run_specs_task, tasks, sizes=[len(task[2]) for task in tasks])
     per = len(pieces)
     return [RunMetrics.concatenate(results[i * per:(i + 1) * per])
             for i in range(len(settings_list))]
