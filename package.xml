@@ -20,15 +20,20 @@
   <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
-  <!-- Keys of rosdistro's rosdep/python.yaml, except the *-pip keys python3-mcap-pip,
-       python3-mujoco-pip, python3-numba-pip and python3-dask-distributed-pip, which
-       rosdep/anat_control.yaml defines
-       (register it as docs/install.md says). -->
+  <!-- paths.py finds share/anat_control through the ament index when installed by colcon -->
+  <exec_depend>ament_index_python</exec_depend>
+  <!-- Keys of rosdistro's rosdep/python.yaml (python3-numpy, -yaml, -matplotlib, -tqdm,
+       -mujoco-pip, -rosbags-pip), and the *-pip keys rosdep/anat_control.yaml defines
+       (python3-numba-pip, python3-mcap-pip, python3-zstandard-pip, python3-lz4-pip,
+       python3-dask-distributed-pip; register it as docs/install.md says). -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-numba-pip</exec_depend>
   <exec_depend>python3-mcap-pip</exec_depend>
+  <exec_depend>python3-zstandard-pip</exec_depend>
+  <exec_depend>python3-lz4-pip</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>python3-mujoco-pip</exec_depend>
   <exec_depend>python3-dask-distributed-pip</exec_depend>

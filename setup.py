@@ -37,6 +37,9 @@ setup(
         'matplotlib>=3.8',
         'PyYAML>=6',
         'mcap>=1.2',
+        # the bag reader decompresses MCAP chunks itself (anat_control/bag/mcap_scan.py)
+        'zstandard>=0.20',
+        'lz4>=4.0',
         'rosbags>=0.10',
         'mujoco>=4.1,<5',
         # the tuning lab's engine (a local Dask cluster by default; docs/lab.md)

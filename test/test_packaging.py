@@ -6,9 +6,11 @@ key of the rosdep YAML shipped in ``rosdep/`` (registered as docs/install.md say
 """
 import ast
 import contextlib
+import importlib.metadata
 import importlib.util
 from pathlib import Path
 import re
+import sys
 import xml.etree.ElementTree as ET
 
 import pytest
@@ -22,21 +24,27 @@ ROSDEP_YAML = REPO / 'rosdep' / 'anat_control.yaml'
 # ROS 2 packages (rosdep resolves them to ros-jazzy-* packages through the distribution
 # file). Each is also a Python package, checked below to be importable.
 ROS_PACKAGES = {'rclpy', 'rcl_interfaces', 'sensor_msgs', 'std_msgs', 'rosgraph_msgs',
-                'builtin_interfaces', 'trajectory_msgs', 'diagnostic_msgs', 'lifecycle_msgs'}
+                'builtin_interfaces', 'trajectory_msgs', 'diagnostic_msgs', 'lifecycle_msgs',
+                'ament_index_python'}
 
 # Keys verified in ros/rosdistro rosdep/python.yaml (read at commit
-# 000730dc5f916eb05b15d3f183bd1c17bf1b4722): each has an Ubuntu entry for every release, so
-# it resolves on noble (Jazzy's Ubuntu) too. Value: the PyPI distribution it stands for.
+# 8468e88ccd523427f9131e39d2af0938f1c298b2, 2026-08-22): each has a Debian and an Ubuntu
+# entry for every release, so it resolves on noble (Jazzy's Ubuntu) too. Value: the PyPI
+# distribution it stands for.
 ROSDISTRO_KEYS = {
     'python3-numpy': 'numpy',
     'python3-yaml': 'PyYAML',
     'python3-matplotlib': 'matplotlib',
     'python3-pytest': 'pytest',
+    'python3-tqdm': 'tqdm',          # apt: 4.64.1 on Debian 12 (measured), >= setup.py's 4.60
+    'python3-mujoco-pip': 'mujoco',  # pip on debian and ubuntu
 }
-# Keys rosdistro defines (same file and commit) that do NOT resolve on noble: python3-numba
-# lists Ubuntu bionic and focal only. A definition of them in our YAML would be ignored,
-# since rosdep takes the first definition and the default sources come before ours.
-ROSDISTRO_KEYS_UNUSABLE = {'python3-numba'}
+# Keys rosdistro defines (same file and commit) that resolve, but to apt packages older than
+# setup.py accepts: python3-numba is apt python3-numba on Debian and Ubuntu, 0.56.4 on
+# Debian 12 (apt-cache policy, measured) and 0.58.1 on noble, below numba>=0.59. A definition
+# of them in our YAML would be ignored (rosdep takes the first definition, and the default
+# sources come before ours), so package.xml names our python3-numba-pip instead.
+ROSDISTRO_KEYS_TOO_OLD = {'python3-numba'}
 
 # Build tools setup.py needs that are not run-time dependencies.
 BUILD_ONLY = {'setuptools'}
@@ -150,7 +158,7 @@ def test_shipped_rosdep_yaml_installs_only_what_setup_py_requires():
     required = _install_requires()
     for key, entry in _shipped_keys().items():
         assert key.endswith('-pip'), f'{key}: a pip-only key is named <name>-pip (rosdistro)'
-        assert key not in ROSDISTRO_KEYS and key not in ROSDISTRO_KEYS_UNUSABLE, \
+        assert key not in ROSDISTRO_KEYS and key not in ROSDISTRO_KEYS_TOO_OLD, \
             f'{key}: rosdistro defines this key, so our definition would be ignored'
         packages = _pip_packages(key, entry)
         for platform in PLATFORMS:
@@ -176,9 +184,38 @@ def test_every_requirement_of_setup_py_has_a_dependency_in_package_xml():
     assert not missing, f'install_requires without a package.xml dependency: {missing}'
 
 
-@pytest.mark.parametrize('key', sorted(ROSDISTRO_KEYS_UNUSABLE | {'python3-mcap',
+@pytest.mark.parametrize('key', sorted(ROSDISTRO_KEYS_TOO_OLD | {'python3-mcap',
                                                                   'python3-rosbags'}))
-def test_keys_that_do_not_resolve_are_not_used(key):
-    """The keys package.xml used to name (``rosdep install`` stopped on them)."""
+def test_keys_that_do_not_resolve_to_a_usable_version_are_not_used(key):
+    """Keys package.xml must not name: python3-numba would install an apt numba older than
+    setup.py accepts; python3-mcap and python3-rosbags do not exist (``rosdep install``
+    stopped on them)."""
     used = {k for keys in _package_dependencies().values() for k in keys}
     assert key not in used
+
+
+def test_every_third_party_module_imported_is_required_by_setup_py():
+    """A module the code imports itself (zstandard, lz4 in the bag reader) is a requirement of
+    its own, not something that happens to come with another package (mcap)."""
+    imported = set()
+    for path in (REPO / 'anat_control').rglob('*.py'):
+        for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+            if isinstance(node, ast.Import):
+                imported.update(alias.name.split('.')[0] for alias in node.names)
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                imported.add(node.module.split('.')[0])
+    ros = {name for name in imported if name in ROS_PACKAGES or name.startswith('rcl')
+           or name.endswith(('_msgs', '_interfaces'))}
+    third_party = imported - set(sys.stdlib_module_names) - ros - {'anat_control', 'bokeh'}
+    distributions = importlib.metadata.packages_distributions()
+    required = _install_requires()
+    missing = sorted(name for name in third_party
+                     if not {_normalise(d) for d in distributions.get(name, [name])} & required)
+    assert not missing, f'imported by anat_control, not in install_requires: {missing}'
+
+
+def test_the_readme_lists_every_document():
+    readme = (REPO / 'README.md').read_text()
+    unlisted = sorted(path.name for path in (REPO / 'docs').glob('*.md')
+                      if f'(docs/{path.name})' not in readme)
+    assert not unlisted, f'README.md does not link {unlisted}'
