@@ -326,12 +326,14 @@ def test_a_users_urdf_gives_its_joint_names_and_runs_offline(tmp_path):
 # --- bringup: the arm's file, checked before anything starts ---------------------------------
 def bringup_args(*argv):
     """bringup's resolved arguments and node command lines (nothing is started)."""
+    import argparse
+
     from anat_control.tools import bringup
 
-    parser = bringup.argparse.ArgumentParser()
-    args = bringup.argparse.Namespace(arm=None, config=None, scenario=None, rate=None,
-                                      law='ntsosm', lockstep=True, duration=1.0,
-                                      out=Path('/nonexistent/run'))
+    parser = argparse.ArgumentParser()
+    args = argparse.Namespace(arm=None, config=None, scenario=None, rate=None,
+                              law='ntsosm', lockstep=True, duration=1.0,
+                              out=Path('/nonexistent/run'))
     for key, value in zip(argv[::2], argv[1::2], strict=True):
         setattr(args, key, value)
     args.arm_given = args.arm is not None
