@@ -360,12 +360,18 @@ def study_arms() -> dict:
             if arm != 'anat3' and not robust and 'trace' in pair['ntsosm']:
                 traces = {law: pair[law]['trace'] for law in ('ntsosm', 'smc')
                           if 'trace' in pair[law]}
-                figures.plot_error(traces['ntsosm'], FIGURES / f'{arm}_ntsosm_error.png')
-                figures.plot_torque(traces['ntsosm'], FIGURES / f'{arm}_ntsosm_torque.png')
-                if 'smc' in traces:
-                    figures.plot_torque(traces['smc'], FIGURES / f'{arm}_smc_torque.png')
-                figures.plot_comparison(traces, FIGURES / f'{arm}_comparison.png')
+                plot_arm_figures(arm, scenario, traces)
     return result
+
+
+def plot_arm_figures(arm: str, scenario, traces: dict) -> None:
+    """The docs' figures of an arm's nominal run (docs/tuning.md)."""
+    context = f'{arm}, scenario {scenario.name}'
+    figures.plot_error(traces['ntsosm'], FIGURES / f'{arm}_ntsosm_error.png', context)
+    figures.plot_torque(traces['ntsosm'], FIGURES / f'{arm}_ntsosm_torque.png', context)
+    if 'smc' in traces:
+        figures.plot_torque(traces['smc'], FIGURES / f'{arm}_smc_torque.png', context)
+    figures.plot_comparison(traces, FIGURES / f'{arm}_comparison.png', context)
 
 
 def print_row(key: str, row: dict) -> None:

@@ -138,3 +138,91 @@ def test_a_gap_in_the_samples_is_listed_and_drawn_as_a_gap(tmp_path):
     assert_png(figures.plot_torque(cut, tmp_path / 'torque.png'))
     assert_png(figures.plot_tracking(cut, tmp_path / 'tracking.png'))
     assert plt.get_fignums() == []
+
+
+def _record_saved(monkeypatch) -> list[dict]:
+    """What each figure saved holds: its title, its axes' labels and legends."""
+    import matplotlib.figure
+
+    saved = []
+    original = matplotlib.figure.Figure.savefig
+
+    def savefig(fig, path, *args, **kwargs):
+        axes = [ax for ax in fig.axes if ax.get_visible()]
+        saved.append({
+            'path': str(path), 'title': fig._suptitle.get_text() if fig._suptitle else '',
+            'figure_legends': len(fig.legends),
+            'axes': [{'y': ax.get_ylabel(), 'x': ax.get_xlabel(), 'title': ax.get_title(),
+                      'legend': ax.get_legend() is not None,
+                      'xlim': ax.get_xlim()} for ax in axes]})
+        return original(fig, path, *args, **kwargs)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, 'savefig', savefig)
+    return saved
+
+
+def test_figures_say_arm_law_and_scenario_with_units_and_legends_outside(tmp_path,
+                                                                        monkeypatch):
+    saved = _record_saved(monkeypatch)
+    traces = {law: synthetic_run(law) for law in ('ntsosm', 'smc', 'tdc')}
+    figures.write_all(traces, tmp_path, gains=GAINS, context='anat3, scenario paper')
+    assert len(saved) == 12
+    for figure in saved:
+        name = figure['path'].rsplit('/', 1)[-1]
+        assert 'anat3, scenario paper' in figure['title'], name
+        if not name.startswith('comparison'):
+            law = name.split('_')[0]
+            assert figures.LAW_LABELS[law] in figure['title'], name
+        for ax in figure['axes']:
+            # a unit on every y axis: "(rad)", "(N·m)", "(rad/s)", "(rad/s²)"
+            assert ax['y'].endswith(')') and '(' in ax['y'], (name, ax['y'])
+            assert not ax['legend'], f'{name}: a legend inside a panel'
+        assert any(ax['x'] for ax in figure['axes']), name
+        if name.endswith(('tracking.png', 'phase.png', 'comparison.png')):
+            assert figure['figure_legends'] == 1, name
+    # a zoom of the transient beside the whole run
+    tracking = next(f for f in saved if f['path'].endswith('ntsosm_tracking.png'))
+    assert tracking['axes'][1]['xlim'][1] <= figures.TRANSIENT_S + 1e-9
+    assert 'first' in tracking['axes'][1]['title']
+
+
+def test_the_chattering_law_is_drawn_under_the_others_and_translucent(tmp_path, monkeypatch):
+    import matplotlib.axes
+
+    lines = []
+    original = matplotlib.axes.Axes.plot
+
+    def plot(ax, *args, **kwargs):
+        lines.append(kwargs)
+        return original(ax, *args, **kwargs)
+
+    monkeypatch.setattr(matplotlib.axes.Axes, 'plot', plot)
+    traces = {law: synthetic_run(law) for law in ('ntsosm', 'smc', 'tdc')}
+    figures.plot_comparison(traces, tmp_path / 'comparison.png')
+    smc = [k for k in lines if k['label'].startswith('SMC-TDE')]
+    others = [k for k in lines if not k['label'].startswith('SMC-TDE')]
+    assert smc and all(k['alpha'] < 0.5 for k in smc)
+    assert max(k['zorder'] for k in smc) < min(k['zorder'] for k in others)
+
+
+def test_lab_figures_have_titles_and_labelled_colour_bars(tmp_path, monkeypatch):
+    from anat_control.tuning import report, robustness
+    from anat_control.tuning.engine import Engine
+
+    saved = _record_saved(monkeypatch)
+    history = [{'cost': c, 'stage': s} for c, s in ((5.0, 'start'), (2.0, 'stage 1'),
+                                                     (1.5, 'stage 1'), (3e3, 'stage 2'))]
+    report.search_figure(history, 1e3, tmp_path / 'search.png', title='panda: tuning search')
+    search = saved[-1]
+    assert 'panda' in search['axes'][0]['title'] and 'cost' in search['axes'][0]['title']
+    result = robustness.robustness_maps('anat3', robustness.Budget(
+        name='tiny', axes={'payload': (0.0, 1.0), 'friction': (0.0, 1.0),
+                           'noise': (0.0, 1.0), 'rate': (100.0, 200.0)},
+        duration=5.5, chunk=4), engine=Engine('serial'), laws=('tdc',))
+    robustness.write_results(result, tmp_path / 'maps')
+    maps = [f for f in saved if 'robustness' in f['path']]
+    assert len(maps) == 4
+    for figure in maps:
+        assert 'anat3' in figure['title'] and 'robustness map' in figure['title']
+        colour_bar = figure['axes'][-1]  # the colour bar's own axes
+        assert colour_bar['y'], f'{figure["path"]}: the colour bar has no label'

@@ -24,7 +24,11 @@ def report(traces: dict[str, Trace], out: Path, settle_time: float = 5.0,
         g = ntsosm.settings['gains']
         gains = {'lam1': g['lambda1'], 'lam2': g['lambda2'], 'alpha': g['alpha'],
                  'beta': g['beta']}
-    paths = figures.write_all(traces, out, gains=gains)
+    extra = extra or {}
+    context = ', '.join(part for part in (
+        extra.get('arm'), extra.get('scenario') and f'scenario {extra["scenario"]}',
+        extra.get('run')) if part)
+    paths = figures.write_all(traces, out, gains=gains, context=context)
     print(f'wrote {out / "metrics.json"} and {len(paths)} figures in {out}')
     return results
 

@@ -359,8 +359,10 @@ def main(argv=None) -> int:
             {name: {'rms': t['worst_rms'], 'peak': t['peak_ratio']}
              for name, t in validation['sets'].items()}, v_labels, cost.rms_target,
             args.out / 'perturbations.png').name,
-        'search': reports.search_figure([e.to_dict() for e in result.history],
-                                        searching.INFEASIBLE, args.out / 'search.png').name,
+        'search': reports.search_figure(
+            [e.to_dict() for e in result.history], searching.INFEASIBLE,
+            args.out / 'search.png',
+            title=f'{scenario.arm}: tuning search, NTSOSM-TDE, budget {budget.name}').name,
     }
     report = {
         'arm': scenario.arm, 'command': command, 'source': source,

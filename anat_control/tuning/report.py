@@ -154,7 +154,7 @@ def rule_figure(study: dict, joint_names, path: Path) -> Path:
     right.invert_yaxis()
     right.set_xlabel('m̄_j (kg·m²)')
     right.set_title('admissible diagonal M̄ per joint')
-    right.legend(fontsize=7, loc='lower right')
+    right.legend(fontsize=7, loc='upper left', bbox_to_anchor=(1.01, 1.0))
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)
@@ -179,7 +179,9 @@ def perturbation_figure(table: dict, labels: list[str], rms_target: float, path:
     top.axhline(rms_target, color='k', linestyle='--', linewidth=1)
     top.set_yscale('log')
     top.set_ylabel('max_j RMS |ε| after settle (rad)')
-    top.legend(fontsize=8)
+    top.set_title('each gain set over the validation perturbations (dashed: the target; '
+                  'bars at 1: diverged)', fontsize=8)
+    top.legend(fontsize=8, loc='upper left', bbox_to_anchor=(1.01, 1.0))
     bottom.axhline(1.0, color='k', linestyle='--', linewidth=1)
     bottom.set_ylabel('max_j peak |τ| / limit')
     bottom.set_xticks(x, labels, rotation=60, ha='right', fontsize=7)
@@ -189,10 +191,12 @@ def perturbation_figure(table: dict, labels: list[str], rms_target: float, path:
     return path
 
 
-def search_figure(history: list[dict], infeasible: float, path: Path) -> Path:
-    """Cost of every evaluated candidate in order, per stage, and the best so far."""
+def search_figure(history: list[dict], infeasible: float, path: Path,
+                  title: str = 'the tuning search') -> Path:
+    """Cost of every evaluated candidate in order, per stage, and the best so far; the
+    legend outside the axes (right), the cost's meaning under the title."""
     plt = _pyplot()
-    figure, axis = plt.subplots(figsize=(8, 3.8))
+    figure, axis = plt.subplots(figsize=(9.5, 4.2))
     costs = np.array([h['cost'] for h in history], dtype=float)
     stages = [h['stage'] for h in history]
     for stage in dict.fromkeys(stages):
@@ -201,9 +205,12 @@ def search_figure(history: list[dict], infeasible: float, path: Path) -> Path:
     axis.plot(np.minimum.accumulate(costs), color='k', linewidth=1, label='best so far')
     axis.axhline(infeasible, color='r', linestyle=':', linewidth=1, label='infeasible above')
     axis.set_yscale('log')
-    axis.set_xlabel('evaluation')
-    axis.set_ylabel('cost')
-    axis.legend(fontsize=7)
+    axis.set_xlabel('evaluation (candidate gain set, in the order tried)')
+    axis.set_ylabel('cost (1 = RMS target met, lower is better)')
+    axis.set_title(f'{title}\ncost: worst-joint RMS |ε| / target + torque variation and '
+                   f'peak terms; ≥ {infeasible:g}: a run hit a limit or diverged',
+                   fontsize=8)
+    axis.legend(fontsize=7, loc='upper left', bbox_to_anchor=(1.01, 1.0))
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)

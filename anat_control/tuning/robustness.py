@@ -450,7 +450,9 @@ def plot_map(result: dict, map_name: str, metric: str, path) -> Path:
     bar = fig.colorbar(image, ax=axes.ravel().tolist(), shrink=0.85, pad=0.01)
     bar.ax.tick_params(labelsize=7)
     title = METRICS[metric][1].format(settle=result['settle_time_s'])
-    fig.suptitle(f'{result["arm"]}: {title}  (× = diverged)', fontsize=9)
+    bar.set_label(title, fontsize=7)
+    fig.suptitle(f'{result["arm"]}, robustness map {spec["name"].replace("_", " × ")}: '
+                 f'{title}  (× = diverged)', fontsize=9)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=DPI)
