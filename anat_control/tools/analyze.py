@@ -226,6 +226,9 @@ def main(argv=None) -> int:
     parser.add_argument('--settle-time', type=float, default=5.0,
                         help='start of the steady-state window of the metrics (s, from the '
                              'first state)')
+    parser.add_argument('--title',
+                        help="what the figures' titles call the run (the arm, the scenario); "
+                             'default: ROS 2 bag <name>')
     args = parser.parse_args(argv)
     try:
         contents = read_bag(args.bag)
@@ -237,7 +240,8 @@ def main(argv=None) -> int:
         law = trace_settings['gains']['law']
         trace = trace_from_bag(contents, law=law, settings=trace_settings)
         report({law: trace}, args.out, settle_time=args.settle_time,
-               extra={'message_counts': contents.counts, **extra})
+               extra={'message_counts': contents.counts, **extra,
+                      'run': args.title or f'ROS 2 bag {args.bag.resolve().name}'})
     except (OSError, BagFormatError, AnalysisError, ValueError) as error:
         parser.error(str(error))
     return 0

@@ -191,7 +191,9 @@ class Bringup:
         settle = min(5.0, self.args.duration / 2)  # a short run still gets metrics
         return analyze([str(self.bag), '--out', str(self.out / 'analysis'), '--law',
                         self.args.law, '--config', str(self.args.config),
-                        '--settle-time', f'{settle:g}'])
+                        '--settle-time', f'{settle:g}', '--title',
+                        f'{self.args.arm}, scenario {self.args.scenario}, ROS 2 '
+                        f'{"lockstep" if self.args.lockstep else "real time"}'])
 
 
 class GraphWatcher:
