@@ -94,6 +94,18 @@ def _install_requires() -> set[str]:
     return names
 
 
+def _imported_modules() -> set[str]:
+    """The top-level modules anat_control's code imports (absolute imports)."""
+    imported = set()
+    for path in (REPO / 'anat_control').rglob('*.py'):
+        for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+            if isinstance(node, ast.Import):
+                imported.update(alias.name.split('.')[0] for alias in node.names)
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                imported.add(node.module.split('.')[0])
+    return imported
+
+
 def _shipped_keys() -> dict:
     with ROSDEP_YAML.open() as stream:
         data = yaml.safe_load(stream)
@@ -140,13 +152,7 @@ def test_ros_dependencies_are_ros_packages_and_cover_the_imports():
                 if key in ROS_PACKAGES}
     missing = sorted(name for name in declared if importlib.util.find_spec(name) is None)
     assert not missing, f'ROS dependencies that cannot be imported here: {missing}'
-    imported = set()
-    for path in (REPO / 'anat_control').rglob('*.py'):
-        for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
-            if isinstance(node, ast.Import):
-                imported.update(alias.name.split('.')[0] for alias in node.names)
-            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-                imported.add(node.module.split('.')[0])
+    imported = _imported_modules()
     ros_imported = {name for name in imported
                     if name.startswith('rcl') or name.endswith(('_msgs', '_interfaces'))}
     undeclared = sorted(ros_imported - declared)
@@ -197,13 +203,7 @@ def test_keys_that_do_not_resolve_to_a_usable_version_are_not_used(key):
 def test_every_third_party_module_imported_is_required_by_setup_py():
     """A module the code imports itself (zstandard, lz4 in the bag reader) is a requirement of
     its own, not something that happens to come with another package (mcap)."""
-    imported = set()
-    for path in (REPO / 'anat_control').rglob('*.py'):
-        for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
-            if isinstance(node, ast.Import):
-                imported.update(alias.name.split('.')[0] for alias in node.names)
-            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-                imported.add(node.module.split('.')[0])
+    imported = _imported_modules()
     ros = {name for name in imported if name in ROS_PACKAGES or name.startswith('rcl')
            or name.endswith(('_msgs', '_interfaces'))}
     third_party = imported - set(sys.stdlib_module_names) - ros - {'anat_control', 'bokeh'}

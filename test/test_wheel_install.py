@@ -16,25 +16,11 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-import shutil
 import subprocess
 import sys
 import sysconfig
 
-ROOT = Path(__file__).resolve().parents[1]
-SOURCES = ('package.xml', 'setup.py', 'setup.cfg', 'resource', 'anat_control', 'config')
-
-
-def _copy_sources(destination: Path) -> None:
-    """The package's sources (the wheel is built from a copy: no build/ in the repo)."""
-    destination.mkdir(parents=True)
-    ignore = shutil.ignore_patterns('__pycache__', '*.pyc', '*.nbi', '*.nbc', '*.egg-info')
-    for name in SOURCES:
-        source = ROOT / name
-        if source.is_dir():
-            shutil.copytree(source, destination / name, ignore=ignore)
-        else:
-            shutil.copy2(source, destination / name)
+from test_colcon_build import _copy_package as copy_package
 
 
 def _run(command: list[str], cwd: Path, env: dict | None = None,
@@ -49,7 +35,7 @@ def _run(command: list[str], cwd: Path, env: dict | None = None,
 
 def test_wheel_alone_runs_simulate_on_a_shipped_arm(tmp_path):
     source = tmp_path / 'src'
-    _copy_sources(source)
+    copy_package(source)  # the sources colcon builds, without build/ or caches
     wheels = tmp_path / 'wheels'
     _run([sys.executable, '-m', 'pip', 'wheel', '-q', '--no-deps', '--disable-pip-version-check',
           '-w', str(wheels), str(source)], cwd=tmp_path)
