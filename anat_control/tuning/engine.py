@@ -38,7 +38,7 @@ CONNECT_TIMEOUT_S = 10  # a scheduler address that does not answer: an error aft
 
 
 class EngineError(RuntimeError):
-    """The cluster cannot be reached or started, or lost its workers; a one-line message."""
+    """The cluster cannot be started, or its scheduler cannot be reached; a one-line message."""
 
 
 def chunks(items: Sequence, size: int) -> list[list]:
