@@ -354,11 +354,12 @@ def main(argv=None) -> int:
                                   samples=args.rule_samples, seed=args.seed,
                                   joint_ranges_of=['tuned', "paper's"])
     figures = {
-        'rule': reports.rule_figure(rule, arm.joint_names, args.out / 'rule.png').name,
+        'rule': reports.rule_figure(rule, arm.joint_names, args.out / 'rule.png',
+                                    title=f'{scenario.arm}: the M-bar rule').name,
         'perturbations': reports.perturbation_figure(
             {name: {'rms': t['worst_rms'], 'peak': t['peak_ratio']}
              for name, t in validation['sets'].items()}, v_labels, cost.rms_target,
-            args.out / 'perturbations.png').name,
+            args.out / 'perturbations.png', title=f'{scenario.arm}: each gain set').name,
         'search': reports.search_figure(
             [e.to_dict() for e in result.history], searching.INFEASIBLE,
             args.out / 'search.png',

@@ -111,7 +111,7 @@ def _pyplot():
 
 
 
-def rule_figure(study: dict, joint_names, path: Path) -> Path:
+def rule_figure(study: dict, joint_names, path: Path, title: str = '') -> Path:
     """Left: the distribution of ‖I − M⁻¹M̄‖₂ per M̄ (violins; the rule asks < 1). Right, per
     joint: the admissible interval of m̄_j with the others held, the band's interval
     (s · diag M(q₀), s in the band's scales) and the M̄ compared (log scale)."""
@@ -155,13 +155,16 @@ def rule_figure(study: dict, joint_names, path: Path) -> Path:
     right.set_xlabel('m̄_j (kg·m²)')
     right.set_title('admissible diagonal M̄ per joint')
     right.legend(fontsize=7, loc='upper left', bbox_to_anchor=(1.01, 1.0))
+    if title:
+        figure.suptitle(title, fontsize=9)
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)
     return path
 
 
-def perturbation_figure(table: dict, labels: list[str], rms_target: float, path: Path) -> Path:
+def perturbation_figure(table: dict, labels: list[str], rms_target: float, path: Path,
+                        title: str = 'each gain set') -> Path:
     """Worst-joint RMS after the settling time and peak torque over the limit, per
     perturbation, for each gain set of ``table`` ({gain set: {'rms': [...], 'peak': [...]}})."""
     plt = _pyplot()
@@ -179,7 +182,7 @@ def perturbation_figure(table: dict, labels: list[str], rms_target: float, path:
     top.axhline(rms_target, color='k', linestyle='--', linewidth=1)
     top.set_yscale('log')
     top.set_ylabel('max_j RMS |ε| after settle (rad)')
-    top.set_title('each gain set over the validation perturbations (dashed: the target; '
+    top.set_title(f'{title} over the validation perturbations (dashed: the target; '
                   'bars at 1: diverged)', fontsize=8)
     top.legend(fontsize=8, loc='upper left', bbox_to_anchor=(1.01, 1.0))
     bottom.axhline(1.0, color='k', linestyle='--', linewidth=1)
