@@ -61,6 +61,9 @@ PRESET_PARAMETERS = ('rate_hz', 'disturbance_scale', 'payload_mass', 'viscous_fr
                      'initial_positions', 'initial_velocities', 'inner_step_s')
 
 _ARM_TEXT = 'anat3 (closed form), ur5e, panda, or the path of a URDF/MJCF file'
+_STRICT_TEXT = ('a parameter given to the node (file or command line) that it does not know '
+                '(a misspelt name, which ROS 2 would ignore): false = a warning naming the '
+                'closest known name; true = refuse to start (configure fails)')
 _NONNEG = dict(low=0.0, high=INF, high_inclusive=False)
 
 PLANT_PARAMETERS = (
@@ -129,6 +132,7 @@ PLANT_PARAMETERS = (
     Param('actuation_delay_samples', 'int', 0, 'lockstep: a command acts this many samples '
           'after the state it answers (zero torque before); a driver that forwards commands '
           'at its next cycle is 1 late', low=0, high=MAX_DELAY_SAMPLES),
+    Param('strict_parameters', 'bool', False, _STRICT_TEXT),
 )
 
 # --- controller -------------------------------------------------------------------------------
@@ -244,6 +248,7 @@ CONTROLLER_PARAMETERS = (
           '(matches any publisher) or reliable', choices=('best_effort', 'reliable')),
     Param('profile_output', 'str', '', 'write per-state processing times (JSON) to this '
           'file at exit; empty = do not'),
+    Param('strict_parameters', 'bool', False, _STRICT_TEXT),
 )
 
 # --- recorder ---------------------------------------------------------------------------------
@@ -258,7 +263,7 @@ RECORDER_PARAMETERS = (
 )
 
 #: Parameters every ROS 2 node has (rclpy declares them); allowed in a parameter file.
-BUILTIN_PARAMETERS = ('use_sim_time',)
+BUILTIN_PARAMETERS = ('use_sim_time', 'start_type_description_service')
 
 #: The parameters of each node, by node name (the top-level keys of a parameter file).
 NODE_PARAMETERS = {
