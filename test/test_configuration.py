@@ -13,6 +13,7 @@ import pytest
 from user_arm import TWO_LINK_URDF
 import yaml
 
+from anat_control.arms import ARM_NAMES
 from anat_control.configuration import (
     CONTROLLER_PARAMETERS,
     NODE_PARAMETERS,
@@ -42,7 +43,7 @@ from anat_control.sim.simulate import simulate
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / 'config'
 ARM_FILES = sorted((CONFIG / 'arms').glob('*.yaml'))
-ARMS = ('anat3', 'ur5e', 'panda')
+ARMS = ARM_NAMES  # the shipped arms (arms.registry)
 # What an arm's file must give of its own (the rest are defaults or preset values).
 ARM_CONTROLLER_KEYS = {'joints', 'm_bar', 'effort_limits', 'lambda1', 'lambda2', 'lambda3',
                        'switching_gain', 'reference'}

@@ -11,6 +11,7 @@ import re
 import numpy as np
 import pytest
 
+from anat_control.arms import ARM_NAMES
 from anat_control.control.core import (
     NO_GOAL_ID,
     Command,
@@ -879,7 +880,7 @@ def test_every_restart_starts_the_tde_from_the_fresh_state_s_measured_effort(how
     np.testing.assert_array_equal(first.q_d, FALLEN if how in ('stop', 'timeout') else last.q_d)
 
 
-@pytest.mark.parametrize('arm', ['anat3', 'ur5e', 'panda'])
+@pytest.mark.parametrize('arm', ARM_NAMES)
 def test_the_shipped_arms_hold_then_follow_a_trajectory_offline(arm):
     """Issue 7 on every shipped arm, offline (the core drives the simulated plant as the node
     does over DDS): in trajectory mode the arm holds its pose within 1e-3 rad for 2 s under

@@ -30,6 +30,7 @@ import yaml
 
 from anat_control.analysis import metrics
 from anat_control.analysis.analyze import trace_from_bag
+from anat_control.arms import SHIPPED_MODELS
 from anat_control.bag.reader import read_bag
 from anat_control.configuration import arm_file, offline_run
 from anat_control.sim.scenario import get_scenario
@@ -1141,7 +1142,7 @@ def test_plant_node_runs_a_users_two_joint_urdf_and_publishes_the_applied_torque
     assert np.all(effort[0] == 0.0)  # no torque acted before the first state
 
 
-@pytest.mark.parametrize('arm', ['ur5e', 'panda'])
+@pytest.mark.parametrize('arm', list(SHIPPED_MODELS))
 def test_lockstep_bringup_on_a_real_arm_reproduces_the_offline_run(nodes, tmp_path, arm):
     # The arm's one parameter file, no overrides: the ROS run and the offline run built from
     # that file through the same conversions agree to 1e-9 on every sample.

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from anat_control.analysis import metrics
+from anat_control.arms import SHIPPED_MODELS
 from anat_control.arms.anat3 import ArmParameters
 from anat_control.laws import LawSettings
 from anat_control.sim.scenario import get_scenario
@@ -88,7 +89,7 @@ def test_command_line_refuses_a_bad_rate(capsys):
     assert '--rate' in capsys.readouterr().err
 
 
-@pytest.mark.parametrize('arm', ['ur5e', 'panda'])
+@pytest.mark.parametrize('arm', list(SHIPPED_MODELS))
 def test_real_arm_files_track_and_stay_smooth_offline(arm):
     """Issue 6's bar for the shipped arm files (offline; the lockstep ROS run equals this
     run, test_nodes_process): NTSOSM-TDE's RMS |ε| after 5 s ≤ 2e-3 rad and its torque TV

@@ -1,27 +1,27 @@
 """Arm models: the interface the plant steps; ANAT-3 in closed form; URDF/MJCF arms in MuJoCo.
 
-One place to add an arm: a model file in ``arms/models/`` (MJCF or URDF) and a line in
-:data:`SHIPPED_MODELS`, or a new :class:`~anat_control.arms.base.ArmModel` subclass and a line
-in :func:`load_arm`. A user's own URDF or MJCF file is loaded by giving its path.
+One place to add an arm: a model file in ``arms/models/`` (MJCF or URDF), or a new
+:class:`~anat_control.arms.base.ArmModel` subclass, and a line in
+:data:`.registry.SHIPPED_ARMS` (with its parameter file and docs section). A user's own URDF
+or MJCF file is loaded by giving its path.
 """
 from __future__ import annotations
 
+from importlib import import_module
 from importlib.resources import files
 from pathlib import Path
 
 from .base import ArmModel, ArmPerturbation
+from .registry import ARM_NAMES, ARMS, DEFAULT_ARM, SHIPPED_ARMS, SHIPPED_MODELS, is_shipped
 
 # Package data (setup.py's package_data), a real directory since the package installs unzipped.
 MODELS_DIR = Path(str(files(__name__) / 'models'))
-# The arms shipped as model files (MuJoCo MJCF), by the name ``arm:`` takes.
-SHIPPED_MODELS = {'ur5e': 'ur5e.xml', 'panda': 'panda.xml'}
-ARM_NAMES = ('anat3', *SHIPPED_MODELS)
 MODEL_SUFFIXES = ('.urdf', '.xml', '.mjcf')
 
 
 def model_path(arm: str) -> Path | None:
-    """The model file of a shipped arm name or a file path; None for the closed-form anat3."""
-    if arm == 'anat3':
+    """The model file of a shipped arm name or a file path; None for a closed-form model."""
+    if arm in ARMS and ARMS[arm].closed_form is not None:
         return None
     if arm in SHIPPED_MODELS:
         return MODELS_DIR / SHIPPED_MODELS[arm]
@@ -34,9 +34,9 @@ def model_path(arm: str) -> Path | None:
     return path
 
 
-def load_arm(arm: str = 'anat3', perturbation: ArmPerturbation | None = None,
+def load_arm(arm: str = DEFAULT_ARM, perturbation: ArmPerturbation | None = None,
              max_step: float | None = None) -> ArmModel:
-    """Build an arm by name (``anat3``, ``ur5e``, ``panda``) or from a URDF/MJCF file path.
+    """Build an arm by name (:data:`ARM_NAMES`) or from a URDF/MJCF file path.
 
     Parameters
     ----------
@@ -56,14 +56,14 @@ def load_arm(arm: str = 'anat3', perturbation: ArmPerturbation | None = None,
     """
     path = model_path(arm)
     options = {} if max_step is None else {'max_step': max_step}
-    if path is None:
-        from .anat3 import Anat3Arm
-
-        return Anat3Arm(perturbation=perturbation, **options)
+    if path is None:  # a closed-form model: its class, imported when used
+        module, name = ARMS[arm].closed_form.rsplit('.', 1)
+        return getattr(import_module(f'.{module}', __name__), name)(
+            perturbation=perturbation, **options)
     from .mujoco_arm import MujocoArm  # MuJoCo only when a model file is used
 
     return MujocoArm(path, perturbation=perturbation or ArmPerturbation(), **options)
 
 
-__all__ = ['ARM_NAMES', 'ArmModel', 'ArmPerturbation', 'SHIPPED_MODELS', 'load_arm',
-           'model_path']
+__all__ = ['ARMS', 'ARM_NAMES', 'ArmModel', 'ArmPerturbation', 'DEFAULT_ARM', 'SHIPPED_ARMS',
+           'SHIPPED_MODELS', 'is_shipped', 'load_arm', 'model_path']

@@ -26,6 +26,7 @@ from dataclasses import replace
 import math
 
 from .. import topics
+from ..arms.registry import DEFAULT_ARM, arm_choices_text
 from ..laws import LAW_PARAMETERS as _LAW_PARAMETERS
 from ..laws.tde import MAX_DELAY_SAMPLES
 from ..params import Param, by_name
@@ -60,7 +61,7 @@ PRESET_PARAMETERS = ('rate_hz', 'disturbance_scale', 'payload_mass', 'viscous_fr
                      'coulomb_friction', 'noise_q_std', 'noise_dq_std', 'jitter_std', 'seed',
                      'initial_positions', 'initial_velocities', 'inner_step_s')
 
-_ARM_TEXT = 'anat3 (closed form), ur5e, panda, or the path of a URDF/MJCF file'
+_ARM_TEXT = arm_choices_text()
 _STRICT_TEXT = ('a parameter given to the node (file or command line) that it does not know '
                 '(a misspelt name, which ROS 2 would ignore): false = a warning naming the '
                 'closest known name; true = refuse to start (configure fails)')
@@ -69,7 +70,7 @@ _NONNEG = dict(low=0.0, high=INF, high_inclusive=False)
 PLANT_PARAMETERS = (
     Param('scenario', 'str', 'paper', 'preset giving the defaults of the parameters marked '
           'preset (perturbations, noise, pose)', choices=tuple(sorted(SCENARIOS))),
-    Param('arm', 'str', 'anat3', f'the arm model: {_ARM_TEXT}'),
+    Param('arm', 'str', DEFAULT_ARM, f'the arm model: {_ARM_TEXT}'),
     Param('joints', 'str_list', (), "names published for the arm's joints, in the model's "
           'order (= the order of the effort command); default: the model\'s joint names; '
           'renaming keeps the count'),

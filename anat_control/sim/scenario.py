@@ -32,7 +32,7 @@ class Scenario:
     control_period : s, the nominal sample period L.
     inner_step : s, the largest integration step of the plant; None = the arm's default
         (RK4 at 0.5 ms for ANAT-3, 1 ms for MuJoCo arms).
-    arm : ``'anat3'``, ``'ur5e'``, ``'panda'`` or the path of a URDF/MJCF file.
+    arm : a shipped arm (:data:`anat_control.arms.ARM_NAMES`) or the path of a URDF/MJCF file.
     perturbation : payload and friction the controller does not know of (ArmPerturbation).
     disturbance_scale : multiplies τ_d of eq. (31); 0 = none.
     q0, dq0 : initial state, one value per joint (dq0 None = at rest).

@@ -16,6 +16,7 @@ from pathlib import Path
 import sys
 import time
 
+from ..arms.registry import DEFAULT_ARM, arm_choices_text
 from ..tuning.engine import EngineError
 from ..tuning.robustness import (
     BUDGETS,
@@ -39,8 +40,7 @@ from .cli import (
 
 def main(argv=None) -> int:
     parser = ToolParser('robustness', __doc__)
-    parser.add_argument('--arm', default='anat3',
-                        help='anat3, ur5e, panda or a URDF/MJCF file')
+    parser.add_argument('--arm', default=DEFAULT_ARM, help=arm_choices_text())
     parser.add_argument('--out', type=Path, default=Path('out/robustness'),
                         help='directory for robustness_<arm>.json and the figures')
     parser.add_argument('--budget', choices=sorted(BUDGETS), default='small',

@@ -19,7 +19,8 @@ import sys
 import time
 
 from ..analysis.report import report
-from ..arms import SHIPPED_MODELS, model_path
+from ..arms import is_shipped, model_path
+from ..arms.registry import arm_choices_text
 from ..configuration import (
     ParameterFileError,
     arm_file,
@@ -43,7 +44,7 @@ def setup(args) -> tuple[Scenario, LawSettings]:
     if args.config is None and args.arm is None:  # the presets on ANAT-3, as the paper
         scenario = get_scenario(args.scenario, **overrides)
         base = LawSettings()
-    elif args.config is not None or args.arm == 'anat3' or args.arm in SHIPPED_MODELS:
+    elif args.config is not None or is_shipped(args.arm):
         path = args.config or arm_file(args.arm)
         scenario, base = offline_run(path, scenario=args.scenario)
         scenario = scenario.replace(**overrides)
@@ -61,8 +62,8 @@ def setup(args) -> tuple[Scenario, LawSettings]:
 
 def main(argv=None) -> int:
     parser = ToolParser('simulate', __doc__)
-    parser.add_argument('--arm', help='anat3, ur5e, panda or a URDF/MJCF file (default: the '
-                                      "paper's presets on ANAT-3)")
+    parser.add_argument('--arm', help=f'{arm_choices_text()} (default: the paper\'s presets '
+                                      'on ANAT-3)')
     parser.add_argument('--config', type=Path,
                         help='a parameter file with plant and anat_controller sections '
                              '(default with --arm NAME: config/arms/NAME.yaml)')

@@ -44,7 +44,8 @@ import numpy as np
 import yaml
 
 from .. import topics
-from ..arms import SHIPPED_MODELS, load_arm, model_path
+from ..arms import DEFAULT_ARM, is_shipped, load_arm, model_path
+from ..arms.registry import arm_choices_text
 from ..configuration import (
     ParameterFileError,
     arm_file,
@@ -92,7 +93,7 @@ def base_nodes(args) -> tuple[dict, str]:
     """The parameter file's nodes the tuning starts from, and where they came from."""
     if args.config is not None:
         return check_parameter_file(args.config), str(args.config)
-    if args.arm == 'anat3' or args.arm in SHIPPED_MODELS:
+    if is_shipped(args.arm):
         path = arm_file(args.arm)
         return check_parameter_file(path), str(path)
     model_path(args.arm)  # a clear error for a missing file or a wrong suffix
@@ -213,8 +214,7 @@ def cost_text(cost) -> str:
 
 def main(argv=None) -> int:
     parser = ToolParser('tune', __doc__)
-    parser.add_argument('--arm', default='anat3',
-                        help='anat3, ur5e, panda or a URDF/MJCF file')
+    parser.add_argument('--arm', default=DEFAULT_ARM, help=arm_choices_text())
     parser.add_argument('--config', type=Path,
                         help='the parameter file to start from (default with --arm NAME: '
                              'config/arms/NAME.yaml)')

@@ -44,7 +44,7 @@ import numpy as np
 
 from ..analysis import metrics as run_metrics
 from ..analysis.trace import Trace
-from ..arms import SHIPPED_MODELS, model_path
+from ..arms import is_shipped, model_path
 from ..laws import LawError, LawSettings
 from ..laws.computed_torque import ComputedTorqueSettings, make_computed_torque
 from ..sim.montecarlo import RunMetrics, RunSpec, run_specs, scenario_of
@@ -239,7 +239,7 @@ def nominal_setup(arm: str = 'anat3') -> tuple[Scenario, LawSettings]:
         return get_scenario('paper'), LawSettings()
     from ..configuration import arm_file, model_file_parameters, offline_run, offline_run_nodes
 
-    if arm in SHIPPED_MODELS:
+    if is_shipped(arm):
         return offline_run(arm_file(arm), scenario='paper')
     model_path(arm)  # a clear error for a missing file or a wrong suffix
     return offline_run_nodes(model_file_parameters(arm), f'--arm {arm}', scenario='paper')
