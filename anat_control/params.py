@@ -110,6 +110,16 @@ class Param:
             text = str(error)
             raise ValueError(text if text.startswith(where) else f'{where}: {text}') from None
 
+    def default_for(self, n_joints: int):
+        """The default for n joints: a per-joint default written as a list (the paper's three
+        amplitudes) covers the first joints and the others get 0; a default of one number
+        stays one number (it applies to every joint); a tuple default becomes a list."""
+        default = self.default
+        if self.type == 'per_joint' and isinstance(default, (tuple, list)):
+            return [float(v) for v in default[:n_joints]] + [0.0] * max(0, n_joints
+                                                                        - len(default))
+        return list(default) if isinstance(default, tuple) else default
+
     def bounds_text(self) -> str:
         """The bounds as the docs show them, e.g. ``(0, 0.5)`` or ``>= 0``."""
         if self.choices is not None:
@@ -133,3 +143,15 @@ def by_name(params) -> dict[str, Param]:
             raise ValueError(f'parameter {param.name!r} is defined twice')
         table[param.name] = param
     return table
+
+
+def per_joint_list(name: str, value, n: int) -> list[float]:
+    """A per-joint value of the parameter ``name`` as n numbers: one number applies to every
+    joint."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return [float(value)] * n
+    values = [float(v) for v in value]
+    if len(values) != n:
+        raise ValueError(f'parameter {name!r} must be one number or a list of {n} (one per '
+                         f'joint), got {values!r}')
+    return values

@@ -28,7 +28,8 @@ from .. import topics
 from ..arms import load_arm
 from ..arms.base import ArmPerturbation
 from ..laws import LawSettings
-from ..reference import make_reference
+from ..params import per_joint_list
+from ..reference import registry
 from ..reference.trajectory import TrajectorySettings
 from ..sim.scenario import Scenario, fit_perturbation, get_scenario
 from .definitions import (
@@ -40,8 +41,9 @@ from .definitions import (
     TRAJECTORY_PARAMETER_NAMES,
 )
 
-#: The reference modes with a generator sampled at t (the offline loop runs these).
-GENERATED_REFERENCES = ('sinusoid', 'quintic')
+#: The reference modes with a generator sampled at t (the offline loop runs these): the
+#: registry's kinds with parameters.
+GENERATED_REFERENCES = registry.GENERATED
 
 PLANT = NODE_PARAMETERS[topics.PLANT_NODE]
 CONTROLLER = NODE_PARAMETERS[topics.CONTROLLER_NODE]
@@ -63,27 +65,9 @@ def validate_values(table: Mapping, values: Mapping, n_joints: int | None = None
     return {name: table[name].validate(value, n_joints) for name, value in values.items()}
 
 
-def per_joint_list(name: str, value, n: int) -> list[float]:
-    """A per-joint value as n numbers: one number applies to every joint."""
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
-        return [float(value)] * n
-    values = [float(v) for v in value]
-    if len(values) != n:
-        raise ValueError(f'parameter {name!r} must be one number or a list of {n} (one per '
-                         f'joint), got {values!r}')
-    return values
-
-
 def per_joint_default(table: Mapping, name: str, n: int):
-    """The default of a per-joint parameter for n joints.
-
-    A default written as a list (the paper's three amplitudes) covers the first joints and
-    the others get 0; a default of one number stays one number (it applies to every joint).
-    """
-    default = table[name].default
-    if isinstance(default, (tuple, list)):
-        return [float(v) for v in default[:n]] + [0.0] * max(0, n - len(default))
-    return default
+    """The default of a per-joint parameter for n joints (:meth:`Param.default_for`)."""
+    return table[name].default_for(n)
 
 
 # --- the plant --------------------------------------------------------------------------------
@@ -270,36 +254,23 @@ def controller_law_settings(values: Mapping, n: int) -> LawSettings:
 
 def controller_defaults(n: int) -> dict:
     """The controller parameters' values before any are given, for n joints."""
-    defaults = {name: param.default for name, param in CONTROLLER.items()}
-    for name, param in CONTROLLER.items():
-        if param.type == 'per_joint':
-            defaults[name] = per_joint_default(CONTROLLER, name, n)
-        elif isinstance(param.default, tuple):
-            defaults[name] = list(param.default)
-    return defaults
+    return {name: param.default_for(n) for name, param in CONTROLLER.items()}
 
 
 def controller_reference_settings(values: Mapping, n: int) -> dict:
     """The generator reference as a Scenario holds it: ``{'kind': 'sinusoid', ...}``.
 
-    ``quintic`` when ``reference`` is quintic, else the sinusoid of the ``reference_*``
-    parameters: the offline loop runs generators only, and ``hold`` and ``trajectory`` have
-    none (:func:`anat_control.configuration.offline_run` refuses a file in those modes;
-    without a ``reference`` given this is the sinusoid of the defaults).
+    The kind of ``reference`` when it is a generated one (:data:`GENERATED_REFERENCES`),
+    else the first of them (the sinusoid of the ``reference_*`` parameters): the offline
+    loop runs generators only, and ``hold`` and ``trajectory`` have none
+    (:func:`anat_control.configuration.offline_run` refuses a file in those modes; without a
+    ``reference`` given this is the sinusoid of the defaults).
     """
     given = {name: CONTROLLER[name].validate(value, n) for name, value in values.items()
              if name in CONTROLLER}
-    merged = {**controller_defaults(n), **given}
-    if merged['reference'] != 'quintic':
-        return {'kind': 'sinusoid',
-                'amplitude': per_joint_list('reference_amplitude',
-                                            merged['reference_amplitude'], n),
-                'omega': merged['reference_omega'],
-                'offset': per_joint_list('reference_offset', merged['reference_offset'], n)}
-    return {'kind': 'quintic',
-            'start': per_joint_list('move_start', merged['move_start'], n),
-            'goal': per_joint_list('move_goal', merged['move_goal'], n),
-            'duration': merged['move_duration'], 't_start': merged['move_t_start']}
+    mode = given.get('reference', CONTROLLER['reference'].default)
+    kind = mode if mode in GENERATED_REFERENCES else GENERATED_REFERENCES[0]
+    return {'kind': kind, **registry.settings_from_parameters(kind, given, n)}
 
 
 def controller_reference_mode(values: Mapping) -> str:
@@ -314,7 +285,7 @@ def controller_reference(values: Mapping, n: int):
     if controller_reference_mode(values) not in GENERATED_REFERENCES:
         return None
     settings = dict(controller_reference_settings(values, n))
-    return make_reference(settings.pop('kind'), **settings)
+    return registry.make_reference(settings.pop('kind'), **settings)
 
 
 def controller_core_reference(values: Mapping, n: int) -> tuple[str, dict | None]:
@@ -407,15 +378,6 @@ def controller_trajectory_settings(values: Mapping, joints) -> TrajectorySetting
                          f'trajectory parameters: {text}') from None
 
 
-# The controller parameter of each reference setting (as a Scenario's reference holds it).
-_REFERENCE_PARAMETER = {
-    'sinusoid': {'amplitude': 'reference_amplitude', 'omega': 'reference_omega',
-                 'offset': 'reference_offset'},
-    'quintic': {'start': 'move_start', 'goal': 'move_goal', 'duration': 'move_duration',
-                't_start': 'move_t_start'},
-}
-
-
 def preset_reference_parameters(scenario: str, arm: str) -> dict:
     """The controller parameters that give it the reference of the preset ``scenario``.
 
@@ -424,14 +386,9 @@ def preset_reference_parameters(scenario: str, arm: str) -> dict:
     """
     reference = dict(get_scenario(scenario).reference)
     kind = reference.pop('kind')
-    if arm != 'anat3' or (kind == 'sinusoid' and not reference):
+    if arm != 'anat3' or (kind == GENERATED_REFERENCES[0] and not reference):
         return {}
-    names = _REFERENCE_PARAMETER[kind]
-    values = {'reference': kind}
-    for key, value in reference.items():
-        values[names[key]] = [float(v) for v in value] if isinstance(value, (list, tuple)) \
-            else float(value)
-    return values
+    return registry.parameters_from_settings(kind, reference)
 
 
 def controller_joints(values: Mapping) -> list[str]:

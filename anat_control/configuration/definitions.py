@@ -30,7 +30,9 @@ from ..arms.registry import DEFAULT_ARM, arm_choices_text
 from ..laws import LAW_PARAMETERS as _LAW_PARAMETERS
 from ..laws.tde import MAX_DELAY_SAMPLES
 from ..params import Param, by_name
-from ..sim.scenario import SCENARIOS, Scenario
+from ..reference.registry import GENERATED
+from ..reference.registry import REFERENCE_PARAMETERS as KIND_PARAMETERS
+from ..sim.scenario import SCENARIOS
 
 INF = math.inf
 PAPER = SCENARIOS['paper']
@@ -137,27 +139,17 @@ PLANT_PARAMETERS = (
 )
 
 # --- controller -------------------------------------------------------------------------------
-_REFERENCE = Scenario().reference  # the preset's reference kind (sinusoid)
 #: The reference modes (:data:`anat_control.control.core.MODES`); a real arm starts in hold.
-REFERENCE_MODES = ('hold', 'trajectory', 'sinusoid', 'quintic')
+REFERENCE_MODES = ('hold', 'trajectory', *GENERATED)
+#: The reference mode, then each generated kind's parameters (its module in
+#: :mod:`anat_control.reference.kinds`, found through :mod:`anat_control.reference.registry`).
 REFERENCE_PARAMETERS = (
     Param('reference', 'str', 'hold', 'hold: keep the measured pose (q_d = q at the first state '
           'and after every restart); trajectory: hold, and follow what arrives on '
-          '~/joint_trajectory; sinusoid, quintic: the built-in generators of the paper\'s '
-          f'scenario (the arm files use {_REFERENCE["kind"]})', choices=REFERENCE_MODES),
-    Param('reference_amplitude', 'per_joint', (0.5, 0.4, 0.3),
-          'sinusoid: amplitude A per joint (rad); default: the paper\'s 0.5, 0.4, 0.3 on '
-          'the first three joints, 0 on the others'),
-    Param('reference_omega', 'float', 1.0, 'sinusoid: ω (rad/s)', low=0.0,
-          low_inclusive=False, high=INF, high_inclusive=False),
-    Param('reference_offset', 'per_joint', 0.0,
-          'sinusoid: offset per joint (rad): q_d = offset + A sin(ωt)'),
-    Param('move_start', 'per_joint', 0.0, 'quintic: start per joint (rad)'),
-    Param('move_goal', 'per_joint', (0.5, 0.4, 0.3),
-          'quintic: goal per joint (rad); default: 0.5, 0.4, 0.3, then 0'),
-    Param('move_duration', 'float', 4.0, 'quintic: duration of the move (s)', low=0.0,
-          low_inclusive=False, high=INF, high_inclusive=False),
-    Param('move_t_start', 'float', 1.0, 'quintic: start time of the move (s)', **_NONNEG),
+          f'~/joint_trajectory; {", ".join(GENERATED)}: the built-in generators of the '
+          "reference kinds (the paper's scenario; the arm files use "
+          f'{GENERATED[0]})', choices=REFERENCE_MODES),
+    *KIND_PARAMETERS,
 )
 
 # --- trajectory mode: limits and tolerances, JTC's names where JTC has the setting ---------

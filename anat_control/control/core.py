@@ -114,6 +114,7 @@ import numpy as np
 
 from ..laws import LAW_PARAMETERS, LawError, LawSettings, TdeLaw, make_law
 from ..reference import Hold, make_reference
+from ..reference.registry import GENERATED
 from ..reference.trajectory import (
     GoalStatus,
     Outcome,
@@ -125,8 +126,7 @@ from ..reference.trajectory import (
 from .joint_map import JointMap, JointStateError, _as_array
 from .stamp_clock import StampClock
 
-MODES = ('hold', 'trajectory', 'sinusoid', 'quintic')
-GENERATED = ('sinusoid', 'quintic')  # reference modes sampled at t, not anchored to the arm
+MODES = ('hold', 'trajectory', *GENERATED)  # GENERATED: the reference kinds sampled at t
 ON_STATE_TIMEOUT = ('zero', 'silent')
 RESUME_AFTER_STOP = ('hold', 'reference')
 NS_PER_S = 1_000_000_000
@@ -1032,10 +1032,12 @@ class ControllerCore:
         self._stamp_clock.step_s = self.max_state_age_s or DEFAULT_MAX_STATE_AGE_S
 
     def _make_generator(self, mode, settings) -> tuple[object | None, dict]:
-        """The sinusoid or quintic generator and its effective parameters (for settings())."""
+        """The generator of a generated mode (a reference kind) and its effective parameters
+        (for settings())."""
         if mode not in GENERATED:
             if settings:
-                raise ValueError(f'reference_settings are for sinusoid or quintic, not {mode!r}')
+                raise ValueError(f'reference_settings are for the generated modes '
+                                 f'{list(GENERATED)}, not {mode!r}')
             return None, {}
         generator = make_reference(mode, **dict(settings or {}))
         if generator.n_joints != self.n_joints:

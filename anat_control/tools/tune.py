@@ -16,8 +16,9 @@
    ``params.yaml`` (the arm file with the tuned values: the controller loads it as it is,
    and it passes the configuration checker), ``report.md``, ``report.json`` and figures.
 
-``--reference sinusoid`` (default: the file's own sinusoid), ``quintic`` (a rest-to-rest move
-from the sinusoid's offset by its amplitude, within the joint limits, 3 s from t = 1 s), a
+``--reference sinusoid`` (default: the file's own sinusoid), ``quintic`` or another reference
+kind with a ``move`` (:mod:`anat_control.reference.registry`: a move from the sinusoid's
+offset by its amplitude, within the joint limits; the quintic's takes 3 s from t = 1 s), a
 waypoint file (``.csv``, or YAML with ``joint_names`` and ``points``: the format of
 ``send_trajectory --file``), or a YAML file of controller reference parameters
 (``reference: sinusoid|quintic`` with its ``reference_*`` or ``move_*`` values, or a parameter
@@ -55,7 +56,7 @@ from ..configuration import (
     offline_run_nodes,
     write_parameter_file,
 )
-from ..reference import make_reference
+from ..reference import make_reference, registry
 from ..reference.trajectory import TrajectoryGoal, load_waypoints, waypoints_reference
 from ..sim.simulate import simulate
 from ..tuning import report as reports
@@ -72,13 +73,12 @@ from .cli import (
     show_progress,
 )
 
-REFERENCES = ('sinusoid', 'quintic')
+#: The reference kinds ``--reference`` names (the registry's generated kinds).
+REFERENCES = registry.GENERATED
+#: The kind every other one is built from: the arm file's own (its sinusoid).
+BASE_REFERENCE = registry.GENERATED[0]
 # Controller parameters a reference file may give.
-REFERENCE_KEYS = ('reference', 'reference_amplitude', 'reference_omega', 'reference_offset',
-                  'move_start', 'move_goal', 'move_duration', 'move_t_start')
-# Defaults of a quintic reference built from the file's sinusoid.
-QUINTIC_DURATION_S = 3.0
-QUINTIC_T_START_S = 1.0
+REFERENCE_KEYS = ('reference', *(p.name for p in registry.REFERENCE_PARAMETERS))
 # Validation runs are drawn from another seed than the search's.
 VALIDATION_SEED_OFFSET = 1
 # The small budget's default plant time (s); the full budget runs the file's duration.
@@ -143,19 +143,21 @@ def reference_values(kind: str, controller: dict, limits: np.ndarray, n: int) ->
         if unknown:
             raise ValueError(f'--reference {kind}: not reference parameters: {unknown}')
         values = dict(document)
-        values.setdefault('reference', 'sinusoid')
+        values.setdefault('reference', BASE_REFERENCE)
         return values
-    sinusoid = controller_reference_settings({**controller, 'reference': 'sinusoid'}, n)
-    if kind == 'sinusoid':
-        return {'reference': 'sinusoid'}
+    module = registry.get_kind(kind)
+    if not hasattr(module, 'move'):  # the file's own parameters of that kind
+        return {'reference': kind}
+    # a move of that kind across the file's sinusoid: from its offset by its amplitude,
+    # within the joint limits
+    sinusoid = controller_reference_settings({**controller, 'reference': BASE_REFERENCE}, n)
     start = np.asarray(sinusoid['offset'], dtype=float)
     goal = start + np.asarray(sinusoid['amplitude'], dtype=float)
     low, high = limits[:, 0], limits[:, 1]
     goal = np.clip(goal, np.where(np.isfinite(low), low + 0.05, -np.inf),
                    np.where(np.isfinite(high), high - 0.05, np.inf))
-    return {'reference': 'quintic', 'move_start': [float(v) for v in start],
-            'move_goal': [float(round(v, 4)) for v in goal],
-            'move_duration': QUINTIC_DURATION_S, 'move_t_start': QUINTIC_T_START_S}
+    settings = module.move(start, [float(round(v, 4)) for v in goal])
+    return registry.parameters_from_settings(kind, settings)
 
 
 def with_reference(nodes: dict, reference: dict) -> dict:
@@ -218,10 +220,11 @@ def main(argv=None) -> int:
     parser.add_argument('--config', type=Path,
                         help='the parameter file to start from (default with --arm NAME: '
                              'config/arms/NAME.yaml)')
-    parser.add_argument('--reference', default='sinusoid',
-                        help='sinusoid (the file\'s), quintic, a waypoint file (.csv, or '
-                             'YAML with joint_names and points, as send_trajectory --file), '
-                             'or a YAML file of reference parameters')
+    parser.add_argument('--reference', default=BASE_REFERENCE,
+                        help=f'{BASE_REFERENCE} (the file\'s), '
+                             f'{", ".join(REFERENCES[1:])} (a move across it), a waypoint '
+                             'file (.csv, or YAML with joint_names and points, as '
+                             'send_trajectory --file), or a YAML file of reference parameters')
     parser.add_argument('--out', type=Path, default=Path('out/tune'),
                         help='directory for params.yaml, report.md, report.json, figures')
     parser.add_argument('--budget', choices=sorted(searching.BUDGETS), default='small',

@@ -205,13 +205,13 @@ AGGREGATES = ('worst', 'mean')
 
 
 def reference_path(scenario: Scenario, points: int = 64) -> np.ndarray:
-    """Configurations along the reference, (points, n): one period of a sinusoid, or the
-    duration of the run for another reference."""
+    """Configurations along the reference, (points, n): one period of a periodic one (a
+    reference kind with a ``period``: the sinusoid), or the duration of the run for
+    another."""
     reference = reference_of(scenario)
-    settings = scenario.reference
-    if settings.get('kind') == 'sinusoid':
-        span = 2 * math.pi / float(settings.get('omega', 1.0))
-        times = np.linspace(0.0, span, points, endpoint=False)
+    period = getattr(reference, 'period', None)   # a periodic kind: one period is all of it
+    if period is not None:
+        times = np.linspace(0.0, period, points, endpoint=False)
     else:
         times = np.linspace(0.0, scenario.duration, points)
     return np.array([reference.evaluate(t)[0] for t in times])

@@ -1,0 +1,74 @@
+"""A rest-to-rest point-to-point move: zero velocity and acceleration at both ends."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+from ...params import Param
+from ..base import PAPER_AMPLITUDE, vector
+
+NAME = 'quintic'
+PREFIX = 'move_'
+PARAMETERS = (
+    Param('move_start', 'per_joint', 0.0, 'quintic: start per joint (rad)'),
+    Param('move_goal', 'per_joint', PAPER_AMPLITUDE,
+          'quintic: goal per joint (rad); default: 0.5, 0.4, 0.3, then 0'),
+    Param('move_duration', 'float', 4.0, 'quintic: duration of the move (s)', low=0.0,
+          low_inclusive=False, high=math.inf, high_inclusive=False),
+    Param('move_t_start', 'float', 1.0, 'quintic: start time of the move (s)', low=0.0,
+          high=math.inf, high_inclusive=False),
+)
+#: The move ``tune --reference quintic`` makes across the file's sinusoid (s).
+MOVE_DURATION_S = 3.0
+MOVE_T_START_S = 1.0
+
+
+@dataclass(frozen=True)
+class QuinticMove:
+    """Rest-to-rest move from ``start`` to ``goal`` over [t_start, t_start + duration].
+
+    q_d = start + (goal − start) p(τ), τ = (t − t_start)/duration, with the quintic
+    p(τ) = 10τ³ − 15τ⁴ + 6τ⁵, which has zero velocity and acceleration at both ends. Before
+    the move q_d holds ``start``, after it ``goal``.
+    """
+
+    start: tuple = (0.0, 0.0, 0.0)
+    goal: tuple = PAPER_AMPLITUDE
+    duration: float = 4.0
+    t_start: float = 1.0
+
+    def __post_init__(self):
+        start = vector('start', self.start)
+        goal = vector('goal', self.goal, start.shape[0])
+        if not (np.isfinite(self.duration) and self.duration > 0):
+            raise ValueError(f'duration must be > 0 s, got {self.duration!r}')
+        if not (np.isfinite(self.t_start) and self.t_start >= 0):
+            raise ValueError(f't_start must be >= 0 s, got {self.t_start!r}')
+        object.__setattr__(self, '_start', start)
+        object.__setattr__(self, '_delta', goal - start)
+
+    @property
+    def n_joints(self) -> int:
+        return self._start.shape[0]
+
+    def evaluate(self, t: float):
+        """Return (q_d, q̇_d, q̈_d, q_d⁽³⁾) at time t (s), each of shape (n,)."""
+        T = self.duration
+        tau = min(max((t - self.t_start) / T, 0.0), 1.0)
+        p = tau**3 * (10 - 15 * tau + 6 * tau**2)
+        dp = 30 * tau**2 * (1 - tau) ** 2 / T
+        ddp = 60 * tau * (1 - tau) * (1 - 2 * tau) / T**2
+        dddp = 60 * (1 - 6 * tau + 6 * tau**2) / T**3 if 0.0 < tau < 1.0 else 0.0
+        d = self._delta
+        return self._start + d * p, d * dp, d * ddp, d * dddp
+
+
+CLASS = QuinticMove
+
+
+def move(start, goal) -> dict:
+    """The settings of a move from ``start`` to ``goal`` (``tune --reference quintic``)."""
+    return {'start': [float(v) for v in start], 'goal': [float(v) for v in goal],
+            'duration': MOVE_DURATION_S, 't_start': MOVE_T_START_S}
