@@ -524,7 +524,7 @@ def test_a_change_of_law_restarts_it_bumplessly():
 
 
 def test_bad_construction_is_refused_by_name():
-    with pytest.raises(ValueError, match='reference must be one of'):
+    with pytest.raises(ValueError, match="'reference' must be one of"):
         ControllerCore(J3, reference='circle')
     with pytest.raises(ValueError, match='joints'):
         ControllerCore(('a', 'a'))
@@ -774,15 +774,16 @@ def test_the_age_limit_is_an_option():
     never = ControllerCore(J3, max_state_age_s=0.0)
     run_until(never, 10)
     assert isinstance(deliver(never, 10, 5.0), Command)        # 4.9 s old, answered
-    # by default, no age limit where states never time out either (wall time means nothing)
-    untimed = ControllerCore(J3, state_timeout_s=0.0)
+    # no age limit and no state timeout: wall time means nothing, the local clock is unused
+    untimed = ControllerCore(J3, state_timeout_s=0.0, max_state_age_s=0.0)
     assert untimed.max_state_age_s == 0.0 and not untimed.uses_local_clock
     run_until(untimed, 10)
     assert isinstance(deliver(untimed, 10, 5.0), Command)
     assert isinstance(deliver(untimed, 11, 5.0001), Command)   # a stall: no late feedback
     assert untimed.stamp_clock.samples == 0 and untimed.late_feedbacks == 0
     assert never.uses_local_clock                               # the state timeout uses it
-    assert untimed.configure(state_timeout_s=0.5)['max_state_age_s'] == 0.1
+    # one default, 0.1 s, whatever the state timeout (the node's parameter has the same)
+    assert ControllerCore(J3, state_timeout_s=0.0).max_state_age_s == 0.1
     assert ControllerCore(J3, state_timeout_s=0.0, max_state_age_s=0.2).max_state_age_s == 0.2
     for bad in (-0.1, math.nan, 'soon'):
         with pytest.raises(ValueError, match='max_state_age_s'):

@@ -487,6 +487,16 @@ def test_the_latched_settings_hold_what_is_in_effect_and_follow_parameter_change
     assert settings[2]['law']['lambda1'] == [4.0, 4.5, 5.0]
     assert settings[2]['trajectory']['path_tolerance'] == [0.05] * 3
     assert settings[2]['trajectory']['position_max'] == [2.0] * 3  # the refused change
+    # a core option defined changeable (read_only=False) is applied too, not just accepted
+    assert initial['state_timeout_s'] == 0.5 and initial['max_state_age_s'] == 0.1
+    results = [client.set_parameter('state_timeout_s', 0.25),
+               client.set_parameter('max_state_age_s', -1.0)]
+    assert [r.successful for r in results] == [True, False], results
+    assert 'max_state_age_s' in results[1].reason, results[1].reason
+    wait_until(lambda: len(client.records('settings')) >= 4, 10.0, 'the settings republished',
+               watch=[controller])
+    settings = client.records('settings')
+    assert settings[3]['state_timeout_s'] == 0.25 and settings[3]['max_state_age_s'] == 0.1
     assert controller.stop() == 0 and recorder.stop() == 0
     assert read_settings_from_bag(bag) == settings
 

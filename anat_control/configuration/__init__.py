@@ -12,6 +12,7 @@ core's objects (no rclpy here).
 """
 from .conversions import (
     arm_joint_names,
+    controller_core_options,
     controller_core_reference,
     controller_defaults,
     controller_joints,
@@ -59,7 +60,8 @@ __all__ = [
     'CONTROLLER_PARAMETERS', 'LAW_PARAMETER_NAMES', 'NODE_PARAMETERS', 'PLANT_PARAMETERS',
     'PRESET_PARAMETERS', 'ParameterFileError', 'RECORDER_PARAMETERS', 'REFERENCE_MODES',
     'TRAJECTORY_PARAMETERS', 'TRAJECTORY_PARAMETER_NAMES', 'arm_file',
-    'arm_joint_names', 'check_nodes', 'check_parameter_file', 'controller_core_reference',
+    'arm_joint_names', 'check_nodes', 'check_parameter_file', 'controller_core_options',
+    'controller_core_reference',
     'controller_defaults', 'controller_joints', 'controller_law_settings',
     'controller_reference', 'controller_reference_mode', 'controller_reference_settings',
     'controller_trajectory_settings', 'effort_limits_to_law', 'law_values', 'load_parameter_file',

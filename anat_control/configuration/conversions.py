@@ -27,6 +27,7 @@ import math
 from .. import topics
 from ..arms import load_arm
 from ..arms.base import ArmPerturbation
+from ..control.options import CoreOptions
 from ..laws import LawSettings
 from ..params import per_joint_list
 from ..reference import registry
@@ -35,6 +36,7 @@ from ..sim.scenario import Scenario, fit_perturbation, get_scenario
 from .definitions import (
     LAW_PARAMETER_NAMES,
     NODE_PARAMETERS,
+    OPTION_PARAMETER_NAMES,
     ROS_NO_EFFORT_LIMIT,
     ROS_NO_POSITION_LIMIT,
     ROS_NOT_CHECKED,
@@ -255,6 +257,13 @@ def controller_law_settings(values: Mapping, n: int) -> LawSettings:
 def controller_defaults(n: int) -> dict:
     """The controller parameters' values before any are given, for n joints."""
     return {name: param.default_for(n) for name, param in CONTROLLER.items()}
+
+
+def controller_core_options(values: Mapping):
+    """The core's options (:class:`~anat_control.control.options.CoreOptions`) among the
+    controller's parameter values (those not given take their defaults)."""
+    return CoreOptions(**{name: values[name] for name in OPTION_PARAMETER_NAMES
+                          if name in values})
 
 
 def controller_reference_settings(values: Mapping, n: int) -> dict:

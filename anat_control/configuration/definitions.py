@@ -27,10 +27,10 @@ import math
 
 from .. import topics
 from ..arms.registry import DEFAULT_ARM, arm_choices_text
+from ..control.options import MODES, OPTION_PARAMETERS, REFERENCE_MODE
 from ..laws import LAW_PARAMETERS as _LAW_PARAMETERS
 from ..laws.tde import MAX_DELAY_SAMPLES
 from ..params import Param, by_name
-from ..reference.registry import GENERATED
 from ..reference.registry import REFERENCE_PARAMETERS as KIND_PARAMETERS
 from ..sim.scenario import SCENARIOS
 
@@ -139,18 +139,11 @@ PLANT_PARAMETERS = (
 )
 
 # --- controller -------------------------------------------------------------------------------
-#: The reference modes (:data:`anat_control.control.core.MODES`); a real arm starts in hold.
-REFERENCE_MODES = ('hold', 'trajectory', *GENERATED)
+#: The reference modes (:data:`anat_control.control.options.MODES`); a real arm starts in hold.
+REFERENCE_MODES = MODES
 #: The reference mode, then each generated kind's parameters (its module in
 #: :mod:`anat_control.reference.kinds`, found through :mod:`anat_control.reference.registry`).
-REFERENCE_PARAMETERS = (
-    Param('reference', 'str', 'hold', 'hold: keep the measured pose (q_d = q at the first state '
-          'and after every restart); trajectory: hold, and follow what arrives on '
-          f'~/joint_trajectory; {", ".join(GENERATED)}: the built-in generators of the '
-          "reference kinds (the paper's scenario; the arm files use "
-          f'{GENERATED[0]})', choices=REFERENCE_MODES),
-    *KIND_PARAMETERS,
-)
+REFERENCE_PARAMETERS = (REFERENCE_MODE, *KIND_PARAMETERS)
 
 # --- trajectory mode: limits and tolerances, JTC's names where JTC has the setting ---------
 #: The one place where the ROS encoding of "no position limit" is defined: a joint whose
@@ -205,6 +198,7 @@ TRAJECTORY_PARAMETERS = (
           "way, errors are wrapped); JTC reads them from the URDF; [''] = none"),
 )
 TRAJECTORY_PARAMETER_NAMES = tuple(p.name for p in TRAJECTORY_PARAMETERS)
+OPTION_PARAMETER_NAMES = tuple(p.name for p in OPTION_PARAMETERS)
 
 CONTROLLER_PARAMETERS = (
     Param('joints', 'str_list', ('joint1', 'joint2', 'joint3'),
@@ -213,22 +207,7 @@ CONTROLLER_PARAMETERS = (
     *LAW_PARAMETERS,
     *REFERENCE_PARAMETERS,
     *TRAJECTORY_PARAMETERS,
-    Param('state_timeout_s', 'float', 0.5, 'stop commanding when no state came for this long '
-          '(wall s; a running trajectory is aborted); the next state restarts the law, '
-          'holding the measured pose (see resume_after_stop); 0 = off', **_NONNEG),
-    Param('on_state_timeout', 'str', 'zero', 'zero: send one zero command on a timeout; '
-          'silent: none', choices=('zero', 'silent')),
-    Param('max_state_age_s', 'float', 0.1, 'refuse a state older than this (s, against the '
-          'estimated offset of the stamps to the local clock; real time only) and restart the '
-          'law from the measured effort at the next fresh one; 0 = no limit', **_NONNEG),
-    Param('resume_after_stop', 'str', 'hold', 'after a stop (state timeout, deactivation) '
-          'the next state restarts the law: hold = holding the measured pose in every '
-          'reference mode; reference = sinusoid and quintic go on with their time (the demo '
-          "of the paper's scenario; hold and trajectory always hold)",
-          choices=('hold', 'reference')),
-    Param('lockstep', 'bool', False, 'the plant waits for each answer (a lockstep plant): '
-          'every state is answered in order, no age is measured, so the run is the offline '
-          "one; real time (false): only the newest waiting state is answered"),
+    *OPTION_PARAMETERS,
     Param('autostart', 'bool', False, 'configure and activate at start; false = a managed '
           'node, unconfigured until its lifecycle services are called (as ros2_control '
           'controllers wait for their spawner); bringup activates it'),
@@ -264,3 +243,6 @@ NODE_PARAMETERS = {
     topics.CONTROLLER_NODE: by_name(CONTROLLER_PARAMETERS),
     topics.RECORDER_NODE: by_name(RECORDER_PARAMETERS),
 }
+#: The controller parameters that may change while it runs (``read_only=False``): the node
+#: applies each (:func:`anat_control.configuration.runtime.apply_changes`) or refuses it.
+CONTROLLER_CHANGEABLE = tuple(p.name for p in CONTROLLER_PARAMETERS if not p.read_only)

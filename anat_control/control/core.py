@@ -48,11 +48,10 @@ came late, the commands had not stopped) keeps the reference of every mode going
 ``resume_after_stop``.
 
 Stale states and the newest state (real time). A state is refused as ``STALE`` when it is
-older than ``max_state_age_s`` (0 = no limit; by default :data:`DEFAULT_MAX_STATE_AGE_S`, but
-0 when ``state_timeout_s`` is 0: a controller that never times its states out uses the local
-clock for nothing, as in the lockstep bringup, where wall time means nothing) by the
-receiving node's clock. The driver's stamps come from another host's clock (or are sim time),
-so the age is measured against an estimate of the stamp-to-local offset kept while running
+older than ``max_state_age_s`` (0 = no limit; default 0.1 s,
+:data:`~anat_control.control.options.DEFAULT_MAX_STATE_AGE_S`) by the receiving node's clock.
+The driver's stamps come from another host's clock (or are sim time), so the age is
+measured against an estimate of the stamp-to-local offset kept while running
 (:class:`~anat_control.control.stamp_clock.StampClock`: age = how much longer this state took
 than the least-delayed ones; the first state has age 0, a clock stepped back starts the
 estimate again). A stale state changes nothing (law, reference, stamps) and is not a sign of
@@ -85,9 +84,9 @@ Lockstep. With ``lockstep`` (the plant waits for each answer, as a lockstep plan
 offline simulator does) no state is ever stale or superseded: the age is not measured (sim
 time runs at any rate against the wall clock there, and a re-sent state comes 0.5 s late by
 design) and every state is answered, so a lockstep run stays bit-identical to the offline
-simulator. The same holds without ``lockstep`` when ``state_timeout_s`` is 0 and no
-``max_state_age_s`` is given (as the lockstep bringup sets it): the local clock is then used
-for nothing (:attr:`ControllerCore.uses_local_clock`).
+simulator. The same holds without ``lockstep`` when ``state_timeout_s`` and
+``max_state_age_s`` are both 0: the local clock is then used for nothing
+(:attr:`ControllerCore.uses_local_clock`).
 
 Refusals (:class:`RefusalReason`): a malformed message (missing or duplicate names, lengths
 that differ, JointMap's errors, an ``effort`` of another length), a non-finite position or
@@ -114,7 +113,6 @@ import numpy as np
 
 from ..laws import LAW_PARAMETERS, LawError, LawSettings, TdeLaw, make_law
 from ..reference import Hold, make_reference
-from ..reference.registry import GENERATED
 from ..reference.trajectory import (
     GoalStatus,
     Outcome,
@@ -124,19 +122,19 @@ from ..reference.trajectory import (
     near,
 )
 from .joint_map import JointMap, JointStateError, _as_array
+from .options import (  # noqa: F401 - MODES, ON_STATE_TIMEOUT, RESUME_AFTER_STOP: re-exported
+    DEFAULT_MAX_STATE_AGE_S,
+    GENERATED,
+    MODES,
+    ON_STATE_TIMEOUT,
+    OPTIONS_BY_NAME,
+    REFERENCE_MODE,
+    RESUME_AFTER_STOP,
+    CoreOptions,
+)
 from .stamp_clock import StampClock
 
-MODES = ('hold', 'trajectory', *GENERATED)  # GENERATED: the reference kinds sampled at t
-ON_STATE_TIMEOUT = ('zero', 'silent')
-RESUME_AFTER_STOP = ('hold', 'reference')
 NS_PER_S = 1_000_000_000
-#: max_state_age_s by default (s). Above what a healthy link and host add to a state's delay
-#: (scheduling jitter of a non-real-time host, ms; a reliable sample repaired by DDS, tens of
-#: ms), so fresh states are never refused; far below the cut's queue (states up to 1.07 s old
-#: in issue 8) and below the 0.5 s state and command timeouts, so a cut shorter than the
-#: timeouts is caught too; and 10 periods at 100 Hz (100 at 1 kHz): a command computed from
-#: a state older than that acts on an arm that has moved on under another torque.
-DEFAULT_MAX_STATE_AGE_S = 0.1
 #: goal id of a goal the core refused before the follower saw it (no id was given out)
 NO_GOAL_ID = 0
 
@@ -316,19 +314,12 @@ class ControllerCore:
         generator's own (for three joints).
     trajectory_settings : TrajectorySettings, optional
         Limits and tolerances of ``trajectory`` mode (default: ``TrajectorySettings(joints)``).
-    state_timeout_s : float
-        Stop commanding when no state came for this long (s of ``wall_time_s``); 0 = never.
-    on_state_timeout : ``'zero'`` (send one zero command on a stop) or ``'silent'``.
-    max_state_age_s : float, optional
-        Refuse (``STALE``) a state older than this (s, by the offset-corrected local clock;
-        module docstring); 0 = no limit. Default (None): :data:`DEFAULT_MAX_STATE_AGE_S`,
-        or 0 while ``state_timeout_s`` is 0.
-    lockstep : bool
-        The plant waits for each answer (a lockstep plant, the offline simulator): no age
-        check, and :meth:`on_states` answers every state. Default False (real time).
-    resume_after_stop : ``'hold'`` or ``'reference'``
-        What ``sinusoid`` and ``quintic`` do at the restart after a stop: hold the measured
-        pose (default) or go on with the reference time (module docstring).
+    options : CoreOptions, optional
+        The core's own options (:mod:`anat_control.control.options`: ``state_timeout_s``,
+        ``on_state_timeout``, ``max_state_age_s``, ``resume_after_stop``, ``lockstep``, each
+        defined once, with its default, as a Param); default ``CoreOptions()``.
+    **option_values
+        Any of those options by name, replacing the value of ``options``.
 
     Raises
     ------
@@ -339,15 +330,11 @@ class ControllerCore:
     def __init__(self, joints, law_settings: LawSettings | Mapping | None = None,
                  reference: str = 'hold', *, reference_settings: Mapping | None = None,
                  trajectory_settings: TrajectorySettings | None = None,
-                 state_timeout_s: float = 0.5, on_state_timeout: str = 'zero',
-                 max_state_age_s: float | None = None, lockstep: bool = False,
-                 resume_after_stop: str = 'hold'):
+                 options: CoreOptions | None = None, **option_values):
         self._map = JointMap(joints)
         self.joints = self._map.joints
         n = len(self.joints)
-        if reference not in MODES:
-            raise ValueError(f'reference must be one of {list(MODES)}, got {reference!r}')
-        self.mode = reference
+        self.mode = REFERENCE_MODE.validate(reference)
         self._generator, self._reference_settings = self._make_generator(
             reference, reference_settings)
         self._trajectory_settings = self._checked_trajectory_settings(
@@ -357,14 +344,11 @@ class ControllerCore:
         self._law_settings = self._checked_law_settings(
             LawSettings() if law_settings is None else law_settings)
         self._law: TdeLaw = make_law(self._law_settings, n_joints=n)
-        self.state_timeout_s, self.on_state_timeout = self._checked_timeout(
-            state_timeout_s, on_state_timeout)
-        self._max_age_given = (None if max_state_age_s is None else
-                               self._checked_age(max_state_age_s))
-        if not isinstance(lockstep, (bool, np.bool_)):
-            raise ValueError(f'lockstep must be True or False, got {lockstep!r}')
-        self.lockstep = bool(lockstep)
-        self.resume_after_stop = self._checked_resume(resume_after_stop)
+        unknown = sorted(set(option_values) - set(OPTIONS_BY_NAME))
+        if unknown:
+            raise TypeError(f'ControllerCore got unknown options {unknown}; known: '
+                            f'{list(OPTIONS_BY_NAME)}')
+        self._options: CoreOptions = (options or CoreOptions()).replace(**option_values)
         self._stamp_clock = StampClock()
         self._sync_stamp_clock()
 
@@ -433,11 +417,30 @@ class ControllerCore:
         return self._last_ns
 
     @property
+    def options(self) -> CoreOptions:
+        """The options in effect (change them through :meth:`configure`)."""
+        return self._options
+
+    @property
+    def state_timeout_s(self) -> float:
+        return self._options.state_timeout_s
+
+    @property
+    def on_state_timeout(self) -> str:
+        return self._options.on_state_timeout
+
+    @property
     def max_state_age_s(self) -> float:
-        """The age limit in effect (s; 0 = none): as given, else the default (see Parameters)."""
-        if self._max_age_given is not None:
-            return self._max_age_given
-        return DEFAULT_MAX_STATE_AGE_S if self.state_timeout_s > 0 else 0.0
+        """The age limit in effect (s; 0 = none)."""
+        return self._options.max_state_age_s
+
+    @property
+    def resume_after_stop(self) -> str:
+        return self._options.resume_after_stop
+
+    @property
+    def lockstep(self) -> bool:
+        return self._options.lockstep
 
     @property
     def uses_local_clock(self) -> bool:
@@ -884,15 +887,14 @@ class ControllerCore:
 
     # --- settings --------------------------------------------------------------------------
     def configure(self, law_settings: LawSettings | Mapping | None = None,
-                  trajectory_settings: TrajectorySettings | None = None, *,
-                  state_timeout_s: float | None = None,
-                  on_state_timeout: str | None = None,
-                  max_state_age_s: float | None = None,
-                  resume_after_stop: str | None = None) -> dict:
+                  trajectory_settings: TrajectorySettings | None = None,
+                  **option_changes) -> dict:
         """Change settings at run time; everything is validated before anything changes.
 
         A change of law (``law``) restarts it at the next state (bumpless: τ_init from the
         measured effort, else the last torque sent); gains take effect at the next state.
+        ``option_changes``: options by name, those of
+        :data:`~anat_control.control.options.CHANGEABLE_OPTIONS` (the others are refused).
 
         Returns
         -------
@@ -908,13 +910,7 @@ class ControllerCore:
             self._checked_law_settings(law_settings)
         trajectory = self._trajectory_settings if trajectory_settings is None else \
             self._checked_trajectory_settings(trajectory_settings)
-        timeout, on_timeout = self._checked_timeout(
-            self.state_timeout_s if state_timeout_s is None else state_timeout_s,
-            self.on_state_timeout if on_state_timeout is None else on_state_timeout)
-        max_age = self._max_age_given if max_state_age_s is None else \
-            self._checked_age(max_state_age_s)
-        resume = self.resume_after_stop if resume_after_stop is None else \
-            self._checked_resume(resume_after_stop)
+        options = self._options.changed(option_changes)
         if law.law != self._law_settings.law:
             self._law_fresh = True
         if self._supervisor_stop is not None:  # new settings: the user has seen the stop
@@ -925,9 +921,7 @@ class ControllerCore:
         if self._follower is not None:
             self._follower.configure(trajectory)
         self._trajectory_settings = trajectory
-        self.state_timeout_s, self.on_state_timeout = timeout, on_timeout
-        self._max_age_given = max_age
-        self.resume_after_stop = resume
+        self._options = options
         self._sync_stamp_clock()
         return self.settings()
 
@@ -958,10 +952,7 @@ class ControllerCore:
                             if self.mode in GENERATED else 'every start of the law'),
             'resume_after_stop': self.resume_after_stop,
             'trajectory': trajectory,
-            'state_timeout_s': self.state_timeout_s,
-            'on_state_timeout': self.on_state_timeout,
-            'max_state_age_s': self.max_state_age_s,
-            'lockstep': self.lockstep,
+            **self._options.to_dict(),
             'supervisor': self.supervisor_report(),
         })
 
@@ -993,38 +984,6 @@ class ControllerCore:
             raise ValueError(f'trajectory settings are for joints {list(settings.joints)}, the '
                              f'controller controls {list(self.joints)}')
         return settings
-
-    @staticmethod
-    def _checked_timeout(timeout, on_timeout) -> tuple[float, str]:
-        try:
-            timeout = float(timeout)
-        except (TypeError, ValueError):
-            raise ValueError(f'state_timeout_s must be a number of seconds, got {timeout!r}') \
-                from None
-        if not (math.isfinite(timeout) and timeout >= 0):
-            raise ValueError(f'state_timeout_s must be >= 0 s (0 = off), got {timeout!r}')
-        if on_timeout not in ON_STATE_TIMEOUT:
-            raise ValueError(f'on_state_timeout must be one of {list(ON_STATE_TIMEOUT)}, got '
-                             f'{on_timeout!r}')
-        return timeout, on_timeout
-
-    @staticmethod
-    def _checked_resume(resume) -> str:
-        if resume not in RESUME_AFTER_STOP:
-            raise ValueError(f'resume_after_stop must be one of {list(RESUME_AFTER_STOP)}, got '
-                             f'{resume!r}')
-        return resume
-
-    @staticmethod
-    def _checked_age(max_age) -> float:
-        try:
-            max_age = float(max_age)
-        except (TypeError, ValueError):
-            raise ValueError(f'max_state_age_s must be a number of seconds, got {max_age!r}') \
-                from None
-        if not (math.isfinite(max_age) and max_age >= 0):
-            raise ValueError(f'max_state_age_s must be >= 0 s (0 = no limit), got {max_age!r}')
-        return max_age
 
     def _sync_stamp_clock(self) -> None:
         """A stamp going back and older than the age limit is a clock step (a reordered state

@@ -95,7 +95,8 @@ says so; the next state restarts the law holding the measured pose, in every ref
 the demos of the paper's scenario did).
 
 Parameters: :data:`anat_control.configuration.CONTROLLER_PARAMETERS` (docs/parameters.md).
-The law settings and the trajectory tolerances may change at run time (``ros2 param set``):
+The parameters defined changeable (``read_only=False``: the law settings, the trajectory
+tolerances, the core's timeouts and age limit) may change at run time (``ros2 param set``):
 each value is checked by its definition, then all together by the core; a refused value
 names the parameter and the old one stays. ``effort_limits`` 0 means no limit;
 ``position_min = position_max = 0`` means no position limits.
@@ -119,17 +120,17 @@ from trajectory_msgs.msg import JointTrajectory
 from .. import topics
 from ..configuration import (
     CONTROLLER_PARAMETERS,
-    LAW_PARAMETER_NAMES,
     NODE_PARAMETERS,
     TRAJECTORY_PARAMETER_NAMES,
+    controller_core_options,
     controller_core_reference,
     controller_defaults,
     controller_joints,
     controller_law_settings,
     controller_trajectory_settings,
-    law_values,
     validate_values,
 )
+from ..configuration.runtime import apply_changes, check_changeable, group_changes
 from ..control.core import NO_GOAL_ID, Command, ControllerCore, RefusalReason, Refused
 from ..control.diagnostics import ControllerDiagnostics, unconfigured_report
 from ..control.qos import COMMAND_PUBLISHER_QOS
@@ -285,11 +286,7 @@ class ControllerNode(LifecycleNode):
                 self.joints, controller_law_settings(checked, n), mode,
                 reference_settings=reference_settings,
                 trajectory_settings=controller_trajectory_settings(checked, self.joints),
-                state_timeout_s=checked['state_timeout_s'],
-                on_state_timeout=checked['on_state_timeout'],
-                max_state_age_s=checked['max_state_age_s'],
-                lockstep=checked['lockstep'],
-                resume_after_stop=checked['resume_after_stop'])
+                options=controller_core_options(checked))
         except ValueError as error:
             raise ParameterError(str(error)) from error
 
@@ -308,38 +305,31 @@ class ControllerNode(LifecycleNode):
         self._effort_warned = False
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:
-        """Run-time changes of the law and of the trajectory tolerances: each value checked by
-        its definition, then all together by the core (a refused change names the parameter
-        and changes nothing); the settings are published again. Unconfigured, a value only
-        has to pass its definition: configure checks them all together."""
+        """Run-time changes of the changeable parameters (``read_only=False``: the law, the
+        trajectory tolerances, the core's options), through
+        :func:`~anat_control.configuration.runtime.apply_changes`: each value checked by its
+        definition, then all together by the core (a refused change names the parameter and
+        changes nothing); the settings are published again. Unconfigured, a value only has
+        to pass its definition: configure checks them all together."""
         given = {p.name: p.value for p in parameters}
-        law_given = {k: v for k, v in given.items() if k in LAW_PARAMETER_NAMES}
-        trajectory_given = {k: v for k, v in given.items() if k in TRAJECTORY_PARAMETER_NAMES}
-        if not law_given and not trajectory_given:
-            return SetParametersResult(successful=True)  # read-only ones are refused by rclpy
-        n = len(self.joints)
         try:
+            check_changeable(given)
+            if not any(group_changes(given)[g] for g in ('law', 'trajectory', 'options')):
+                return SetParametersResult(successful=True)  # not the controller's own
             if self.core is None:
-                validate_values(CONTROLLER, given, n_joints=n, node='controller')
+                validate_values(CONTROLLER, {k: v for k, v in given.items() if k in CONTROLLER},
+                                n_joints=len(self.joints), node='controller')
                 return SetParametersResult(successful=True)
-            law = None
-            if law_given:
-                law = self.core.law_settings.replace(**law_values(law_given, n))
-            trajectory, merged = None, None
-            if trajectory_given:
-                merged = {**self._trajectory_values, **validate_values(
-                    CONTROLLER, trajectory_given, n_joints=n, node='controller')}
-                trajectory = controller_trajectory_settings(merged, self.joints)
-            self.core.configure(law, trajectory)
+            timeout = self.core.state_timeout_s
+            self._trajectory_values, applied = apply_changes(
+                self.core, self._trajectory_values, given)
         except (ValueError, TypeError) as error:
             self.get_logger().warning(f'parameter change refused: {error}')
             return SetParametersResult(successful=False, reason=str(error))
-        if merged is not None:
-            self._trajectory_values = merged
-        if law_given:
-            self.get_logger().info(f'gains changed: {law_given}')
-        if trajectory_given:
-            self.get_logger().info(f'trajectory settings changed: {trajectory_given}')
+        for group, values in applied.items():
+            self.get_logger().info(f'{group} changed: {values}')
+        if self.core.state_timeout_s != timeout:
+            self._restart_timer()
         self._publish_settings()
         return SetParametersResult(successful=True)
 
@@ -431,9 +421,7 @@ class ControllerNode(LifecycleNode):
             String, topics.SETTINGS,
             QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL))
-        timeout = self.core.state_timeout_s
-        timer = self.create_timer(min(0.05, timeout / 4) if timeout > 0 else 1.0,
-                                  self._on_timer)
+        timer = self._timer = self._new_timer()
         self._action = TrajectoryAction(self, self._action_monitor_rate)
         self._entities = [('subscription', self._state_sub), ('subscription', trajectory_sub),
                           *(('publisher', pub) for pub in self._publishers_of_answers()),
@@ -446,6 +434,19 @@ class ControllerNode(LifecycleNode):
         self._signals = JointState(name=[f'{s}/{j}' for s in SIGNALS for j in self.joints])
         self._state = JointTrajectoryControllerState(joint_names=list(self.joints),
                                                      speed_scaling_factor=1.0)
+
+    def _new_timer(self):
+        """The timer of the state timeout: a quarter of it (at most 50 ms), so a stop comes
+        at most that late."""
+        timeout = self.core.state_timeout_s
+        return self.create_timer(min(0.05, timeout / 4) if timeout > 0 else 1.0, self._on_timer)
+
+    def _restart_timer(self):
+        """A new state timeout (set at run time): the timer at its period."""
+        old, self._timer = self._timer, self._new_timer()
+        self._entities = [(kind, self._timer if entity is old else entity)
+                          for kind, entity in self._entities]
+        self.destroy_timer(old)
 
     def _publishers_of_answers(self):
         return [self._command_pub, self._reference_pub, self._signals_pub, self._state_pub]
