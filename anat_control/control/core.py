@@ -104,15 +104,12 @@ since the last call), read by :mod:`anat_control.control.diagnostics`.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, fields, replace
-import enum
-import math
-from typing import NamedTuple
+from dataclasses import replace
 
 import numpy as np
 
-from ..laws import LAW_PARAMETERS, LawError, LawSettings, TdeLaw, make_law
-from ..reference import Hold, make_reference
+from ..laws import LawError, LawSettings, TdeLaw, make_law
+from ..reference import Hold
 from ..reference.trajectory import (
     GoalStatus,
     Outcome,
@@ -121,9 +118,18 @@ from ..reference.trajectory import (
     TrajectorySettings,
     near,
 )
+from .answers import (  # noqa: F401 - CoreCounters: re-exported
+    Command,
+    CoreCounters,
+    RefusalReason,
+    Refused,
+    Start,
+    StateSample,
+    Stop,
+)
+from .core_settings import CoreSettings
 from .joint_map import JointMap, JointStateError, _as_array
 from .options import (  # noqa: F401 - MODES, ON_STATE_TIMEOUT, RESUME_AFTER_STOP: re-exported
-    DEFAULT_MAX_STATE_AGE_S,
     GENERATED,
     MODES,
     ON_STATE_TIMEOUT,
@@ -139,165 +145,7 @@ NS_PER_S = 1_000_000_000
 NO_GOAL_ID = 0
 
 
-class RefusalReason(enum.Enum):
-    """Why a state was not answered."""
-
-    MALFORMED = 'malformed message'
-    NOT_FINITE = 'non-finite value'
-    OLDER_STAMP = 'stamp older than the last'
-    LAW = 'refused by the law'
-    STALE = 'older than max_state_age_s'
-    SUPERSEDED = 'a newer state was answered'
-    SUPERVISOR = 'stopped by the supervisor'
-
-
-class StateSample(NamedTuple):
-    """One joint state as :meth:`ControllerCore.on_state` takes it (for :meth:`on_states`)."""
-
-    stamp_ns: int
-    names: object
-    position: object
-    velocity: object
-    effort: object = None
-
-
-@dataclass(frozen=True)
-class CoreCounters:
-    """The core's cumulative counters (:meth:`ControllerCore.counters`), for diagnostics.
-
-    ``refused`` is by :class:`RefusalReason` value (every reason, 0 when none);
-    ``last_answer_local_s`` the local time (``wall_time_s``) of the last state answered (None
-    before any); ``stop_reason`` the reason of the last stop while stopped (None when active
-    or never stopped), ``timed_out`` whether that stop was a state timeout; ``goal_id`` /
-    ``pending_goal_id`` the trajectory goals running and waiting (``trajectory`` mode),
-    ``last_goal_status`` the last goal outcome decided; ``state_age_s`` the age of the last
-    state seen (None in lockstep), ``clock_steps`` how often the stamps' clock stepped back,
-    ``late_feedbacks`` the samples whose τ_{k−1} was the measured effort (module docstring).
-    """
-
-    answered: int
-    refused: Mapping
-    repeated: int
-    stops: int
-    timeouts: int
-    active: bool
-    last_answer_local_s: float | None
-    stop_reason: str | None
-    timed_out: bool
-    mode: str
-    goal_id: int | None
-    pending_goal_id: int | None
-    last_goal_status: GoalStatus | None
-    state_age_s: float | None
-    clock_steps: int
-    late_feedbacks: int
-
-
-@dataclass(frozen=True)
-class Refused:
-    """A state the core did not answer; nothing changed. ``message`` says what is wrong."""
-
-    stamp_ns: int
-    reason: RefusalReason
-    message: str
-
-    def __str__(self) -> str:
-        return f'state at {self.stamp_ns} ns refused ({self.reason.value}): {self.message}'
-
-
-@dataclass(frozen=True)
-class Start:
-    """How the law (re)started at a state.
-
-    Attributes
-    ----------
-    cause : ``'first state'``, ``'restart after: <reason of the stop>'`` or ``'law changed'``.
-    tau_init : τ_init of the law's first sample (N·m, controller joint order).
-    tau_init_from : ``'measured effort'``, ``'tau_init setting'`` (with why, when an effort was
-        given but not usable) or ``'last torque sent'``.
-    time_origin_ns : the stamp at which t = 0.
-    time_restarted : whether t starts again at 0 at this state (else the reference time goes
-        on, ``sinusoid``/``quintic`` only).
-    """
-
-    cause: str
-    tau_init: np.ndarray
-    tau_init_from: str
-    time_origin_ns: int
-    time_restarted: bool
-
-    def describe(self) -> str:
-        """One log line."""
-        clock = 't restarts at 0' if self.time_restarted else 'reference time goes on'
-        return f'law started ({self.cause}): τ_init from {self.tau_init_from}, {clock}'
-
-
-@dataclass(frozen=True)
-class Command:
-    """The answer to one state. Arrays are per controlled joint, in the controller's order.
-    The core keeps the last answer (a repeat shares its arrays, a stop holds its q): do not
-    modify them.
-
-    ``q_d, dq_d, ddq_d`` are the reference, ``q, dq`` the feedback, ``error_q, error_dq`` the
-    error as JTC's controller state gives it (reference − feedback; the law's ε of eq. (4) is
-    q − q_d = −error_q) and ``tau`` the output. ``signals`` are the law's τ, ε, σ (eq. 4),
-    S (eq. 9) and Ĥ (eq. 15) of the sample (:data:`anat_control.laws.SIGNALS`). ``t`` is the
-    law's time (s). ``goal_id`` is the trajectory goal being followed (None otherwise),
-    ``start`` is set when the law (re)started at this state, and ``repeat`` is True when this
-    is the answer to a re-sent stamp (the node then only re-sends the command).
-    """
-
-    stamp_ns: int
-    t: float
-    tau: np.ndarray
-    q_d: np.ndarray
-    dq_d: np.ndarray
-    ddq_d: np.ndarray
-    q: np.ndarray
-    dq: np.ndarray
-    error_q: np.ndarray
-    error_dq: np.ndarray
-    signals: Mapping
-    goal_id: int | None = None
-    start: Start | None = None
-    repeat: bool = False
-
-
-@dataclass(frozen=True)
-class Stop:
-    """The core stopped commanding (a state timeout or :meth:`ControllerCore.stop`).
-
-    ``zero_command`` is the one zero-effort command to send, or None (``silent``);
-    ``statuses`` the goals aborted by the stop (also in :meth:`ControllerCore.drain_statuses`);
-    ``silent_s`` how long no state came (None for a requested stop).
-    """
-
-    reason: str
-    last_stamp_ns: int | None
-    zero_command: np.ndarray | None
-    statuses: tuple
-    silent_s: float | None = None
-
-
-def _json_ready(value):
-    """Plain JSON values: lists for arrays and tuples, None for inf and NaN."""
-    if isinstance(value, np.ndarray):
-        value = value.tolist()
-    if isinstance(value, (list, tuple)):
-        return [_json_ready(v) for v in value]
-    if isinstance(value, Mapping):
-        return {str(k): _json_ready(v) for k, v in value.items()}
-    if isinstance(value, (np.floating, float)):
-        value = float(value)
-        return value if math.isfinite(value) else None
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, np.bool_):
-        return bool(value)
-    return value
-
-
-class ControllerCore:
+class ControllerCore(CoreSettings):
     """Stamp checks, starts and restarts, timeouts, reference switching, settings.
 
     Parameters
@@ -884,130 +732,3 @@ class ControllerCore:
         """The goal statuses decided since the last call, oldest first (for the status topic)."""
         statuses, self._statuses = self._statuses, []
         return statuses
-
-    # --- settings --------------------------------------------------------------------------
-    def configure(self, law_settings: LawSettings | Mapping | None = None,
-                  trajectory_settings: TrajectorySettings | None = None,
-                  **option_changes) -> dict:
-        """Change settings at run time; everything is validated before anything changes.
-
-        A change of law (``law``) restarts it at the next state (bumpless: τ_init from the
-        measured effort, else the last torque sent); gains take effect at the next state.
-        ``option_changes``: options by name, those of
-        :data:`~anat_control.control.options.CHANGEABLE_OPTIONS` (the others are refused).
-
-        Returns
-        -------
-        dict
-            :meth:`settings`, as now in effect.
-
-        Raises
-        ------
-        ValueError
-            Naming what is wrong; nothing changed then.
-        """
-        law = self._law_settings if law_settings is None else \
-            self._checked_law_settings(law_settings)
-        trajectory = self._trajectory_settings if trajectory_settings is None else \
-            self._checked_trajectory_settings(trajectory_settings)
-        options = self._options.changed(option_changes)
-        if law.law != self._law_settings.law:
-            self._law_fresh = True
-        if self._supervisor_stop is not None:  # new settings: the user has seen the stop
-            self._supervisor_stop = None
-            self._law_fresh = True
-        self._law.configure(law)
-        self._law_settings = law
-        if self._follower is not None:
-            self._follower.configure(trajectory)
-        self._trajectory_settings = trajectory
-        self._options = options
-        self._sync_stamp_clock()
-        return self.settings()
-
-    def settings(self) -> dict:
-        """The effective settings as JSON-ready values (inf as null), for the settings topic.
-
-        ``law`` is every law setting with per-joint ones as one value per joint
-        (``LawSettings.from_dict`` reads it back); ``reference`` the mode and its parameters;
-        ``trajectory`` the limits and tolerances (used in ``trajectory`` mode); the timeouts and
-        the joints.
-        """
-        n = self.n_joints
-        law = {}
-        for param in LAW_PARAMETERS:
-            value = getattr(self._law_settings, param.name)
-            if param.type == 'per_joint':
-                value = np.broadcast_to(np.asarray(value, dtype=float), (n,))
-            law[param.name] = value
-        trajectory = {f.name: getattr(self._trajectory_settings, f.name)
-                      for f in fields(self._trajectory_settings) if f.name != 'joints'}
-        return _json_ready({
-            'joints': list(self.joints),
-            'law': law,
-            'reference': {'mode': self.mode, **self._reference_settings},
-            'time_origin': (('first state; after a stop the measured pose is held'
-                             if self.resume_after_stop == 'hold' else
-                             'first state; goes on across restarts unless the stamps go back')
-                            if self.mode in GENERATED else 'every start of the law'),
-            'resume_after_stop': self.resume_after_stop,
-            'trajectory': trajectory,
-            **self._options.to_dict(),
-            'supervisor': self.supervisor_report(),
-        })
-
-    def supervisor_report(self) -> dict | None:
-        """The supervisor's M̄ in effect, its measured TDE gains, its changes and a stop
-        (None without a supervisor)."""
-        supervisor = self._law.supervisor
-        if supervisor is None:
-            return None
-        return _json_ready({
-            'm_bar': supervisor.m_bar, 'scale': supervisor.scale,
-            'measured_tde_gain': supervisor.measured_gain,
-            'events': [event.to_dict(self.joints) for event in supervisor.events],
-            'stop': self._supervisor_stop})
-
-    # --- checks ----------------------------------------------------------------------------
-    def _checked_law_settings(self, settings) -> LawSettings:
-        if isinstance(settings, Mapping):
-            settings = LawSettings.from_dict(dict(settings))
-        if not isinstance(settings, LawSettings):
-            raise ValueError(f'law settings must be a LawSettings or a mapping, got {settings!r}')
-        settings.arrays(self.n_joints)  # every field, for this many joints (names the field)
-        return settings
-
-    def _checked_trajectory_settings(self, settings) -> TrajectorySettings:
-        if not isinstance(settings, TrajectorySettings):
-            raise ValueError(f'trajectory settings must be a TrajectorySettings, got {settings!r}')
-        if tuple(settings.joints) != self.joints:
-            raise ValueError(f'trajectory settings are for joints {list(settings.joints)}, the '
-                             f'controller controls {list(self.joints)}')
-        return settings
-
-    def _sync_stamp_clock(self) -> None:
-        """A stamp going back and older than the age limit is a clock step (a reordered state
-        that old would be refused anyway); without a limit, the estimator's default."""
-        self._stamp_clock.step_s = self.max_state_age_s or DEFAULT_MAX_STATE_AGE_S
-
-    def _make_generator(self, mode, settings) -> tuple[object | None, dict]:
-        """The generator of a generated mode (a reference kind) and its effective parameters
-        (for settings())."""
-        if mode not in GENERATED:
-            if settings:
-                raise ValueError(f'reference_settings are for the generated modes '
-                                 f'{list(GENERATED)}, not {mode!r}')
-            return None, {}
-        generator = make_reference(mode, **dict(settings or {}))
-        if generator.n_joints != self.n_joints:
-            raise ValueError(f'the {mode} reference has {generator.n_joints} joints, the '
-                             f'controller {self.n_joints} ({list(self.joints)})')
-        effective = {}
-        for f in fields(generator):
-            value = getattr(generator, f.name)
-            if value is None:  # the sinusoid's offset: zeros
-                value = np.zeros(self.n_joints)
-            effective[f.name] = (np.broadcast_to(np.asarray(value, dtype=float),
-                                                 (self.n_joints,))
-                                 if np.ndim(value) else float(value))
-        return generator, effective
