@@ -32,6 +32,7 @@ _MODULES = (
     'sinusoid',
     'quintic',
     'waypoints',
+    'ramp',
 )
 
 KIND_MODULES: dict[str, ModuleType] = {}

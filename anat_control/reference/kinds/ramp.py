@@ -1,0 +1,69 @@
+"""A ramp: from ``start`` to ``goal`` at constant velocity, then held (a reference kind).
+
+The velocity steps at both ends (the acceleration there is a Dirac the reference does not
+give: q̈_d = 0 everywhere), so the error of a tracking law jumps at the corners: the classic
+test of how a law meets a velocity step, next to the quintic's smooth move.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+from ...params import Param
+from ..base import PAPER_AMPLITUDE, vector
+
+NAME = 'ramp'
+PREFIX = 'ramp_'
+PARAMETERS = (
+    Param('ramp_start', 'per_joint', 0.0, 'ramp: start per joint (rad)'),
+    Param('ramp_goal', 'per_joint', PAPER_AMPLITUDE,
+          'ramp: goal per joint (rad); default: 0.5, 0.4, 0.3, then 0'),
+    Param('ramp_duration', 'float', 4.0, 'ramp: duration of the ramp (s)', low=0.0,
+          low_inclusive=False, high=math.inf, high_inclusive=False),
+    Param('ramp_t_start', 'float', 1.0, 'ramp: start time of the ramp (s)', low=0.0,
+          high=math.inf, high_inclusive=False),
+)
+
+
+@dataclass(frozen=True)
+class Ramp:
+    """q_d = start + (goal − start) clip((t − t_start)/duration, 0, 1), per joint."""
+
+    start: tuple = (0.0, 0.0, 0.0)
+    goal: tuple = PAPER_AMPLITUDE
+    duration: float = 4.0
+    t_start: float = 1.0
+
+    def __post_init__(self):
+        start = vector('start', self.start)
+        goal = vector('goal', self.goal, start.shape[0])
+        if not (np.isfinite(self.duration) and self.duration > 0):
+            raise ValueError(f'duration must be > 0 s, got {self.duration!r}')
+        if not (np.isfinite(self.t_start) and self.t_start >= 0):
+            raise ValueError(f't_start must be >= 0 s, got {self.t_start!r}')
+        object.__setattr__(self, '_start', start)
+        object.__setattr__(self, '_delta', goal - start)
+
+    @property
+    def n_joints(self) -> int:
+        return self._start.shape[0]
+
+    def evaluate(self, t: float):
+        """Return (q_d, q̇_d, q̈_d, q_d⁽³⁾) at time t (s), each of shape (n,)."""
+        tau = (t - self.t_start) / self.duration
+        moving = 0.0 < tau < 1.0
+        d = self._delta
+        zero = np.zeros_like(d)
+        velocity = d / self.duration if moving else zero
+        return self._start + d * min(max(tau, 0.0), 1.0), velocity, zero, zero.copy()
+
+
+CLASS = Ramp
+
+
+def move(start, goal) -> dict:
+    """The settings of a ramp from ``start`` to ``goal`` (``tune --reference ramp``)."""
+    return {'start': [float(v) for v in start], 'goal': [float(v) for v in goal],
+            'duration': 3.0, 't_start': 1.0}
