@@ -1,6 +1,13 @@
-"""Tuning tools: the paper's rule for M̄ (Section 4.2) computed from an arm's mass matrix.
+"""Tuning and robustness: how M̄ and the gains are chosen for an arm, and how far they hold.
 
-See :mod:`anat_control.tuning.rule` and docs/tuning.md (how to tune a new arm).
+* :mod:`.rule`: the paper's rule for M̄ (Section 4.2) from an arm's mass matrix, and the
+  sampled TDE band (re-exported here);
+* :mod:`.delay_band`: the band when the torque acts d samples late (docs/delay.md);
+* :mod:`.engine`: the engine that runs batches of closed-loop runs (this process, a local
+  or a real Dask cluster);
+* :mod:`.search`, :mod:`.report`: the seeded gain search of ``tune`` and its report
+  (docs/tuning.md);
+* :mod:`.robustness`, :mod:`.matrix`: the robustness maps and matrix (docs/robustness.md).
 """
 from .rule import (
     LOW_END_MARGIN,
