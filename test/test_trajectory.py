@@ -24,6 +24,7 @@ from anat_control.reference.trajectory import (
     parse_waypoints_csv,
     parse_waypoints_yaml,
 )
+from anat_control.reference.trajectory_parameters import TRAJECTORY_SETTINGS_PARAMETERS
 
 S = 1_000_000_000                      # ns per s
 MS = 1_000_000
@@ -583,16 +584,30 @@ def test_goal_to_pose_refuses_what_it_cannot_do():
 
 
 def test_settings_say_what_is_wrong():
-    with pytest.raises(ValueError, match='position_max must be one number or 3'):
+    with pytest.raises(ValueError, match="'position_max' must be one number or a list of 3"):
         TrajectorySettings(J3, position_max=[1.0, 2.0])
     with pytest.raises(ValueError, match=r"position_min > position_max for joint\(s\) \['j2'\]"):
         TrajectorySettings(J3, position_min=[0.0, 1.0, 0.0], position_max=[1.0, 0.5, 1.0])
-    with pytest.raises(ValueError, match='path_tolerance must be >= 0'):
+    with pytest.raises(ValueError, match="'path_tolerance' must be >= 0"):
         TrajectorySettings(J3, path_tolerance=-0.1)
-    with pytest.raises(ValueError, match='goal_time must be >= 0'):
+    with pytest.raises(ValueError, match="'goal_time' must be a number, got NaN"):
         TrajectorySettings(J3, goal_time=math.nan)
     with pytest.raises(ValueError, match='distinct'):
         TrajectorySettings(('a', 'a'))
+
+
+def test_the_settings_defaults_are_their_parameters_defaults():
+    """TrajectorySettings validates each field by its Param (reference.trajectory_parameters):
+    the class's defaults are the Params' (one default per setting)."""
+    settings = TrajectorySettings(J3)
+    for param in TRAJECTORY_SETTINGS_PARAMETERS:
+        value = getattr(settings, param.name)
+        expected = param.default
+        if param.type == 'per_joint':
+            expected = (float(param.default),) * 3
+        elif param.type == 'str_list':
+            expected = tuple(param.default)
+        assert value == expected, param.name
 
 
 # --- waypoint files -------------------------------------------------------------------------

@@ -32,6 +32,7 @@ from ..laws import LAW_PARAMETERS as _LAW_PARAMETERS
 from ..laws.tde import MAX_DELAY_SAMPLES
 from ..params import Param, by_name
 from ..reference.registry import REFERENCE_PARAMETERS as KIND_PARAMETERS
+from ..reference.trajectory_parameters import TRAJECTORY_SETTINGS_PARAMETERS
 from ..sim.scenario import SCENARIOS
 
 INF = math.inf
@@ -152,51 +153,38 @@ REFERENCE_PARAMETERS = (REFERENCE_MODE, *KIND_PARAMETERS)
 ROS_NO_POSITION_LIMIT = 0.0
 #: The ROS encoding of "not checked" of every tolerance (JTC's 0).
 ROS_NOT_CHECKED = 0.0
-_FINITE = dict(low=-INF, high=INF, low_inclusive=False, high_inclusive=False)
-TRAJECTORY_PARAMETERS = (
-    Param('position_min', 'per_joint', ROS_NO_POSITION_LIMIT,
-          'trajectory: lowest position a trajectory point may give, per joint (rad); a joint '
-          'with position_min = position_max = 0 has no limits', **_FINITE),
-    Param('position_max', 'per_joint', ROS_NO_POSITION_LIMIT,
-          'trajectory: highest position a trajectory point may give, per joint (rad); 0 and 0 '
-          '= no limits', **_FINITE),
-    Param('path_tolerance', 'per_joint', ROS_NOT_CHECKED,
-          'trajectory: largest |ε| per joint while a trajectory runs, else it is aborted and '
-          "the arm holds (rad); JTC's constraints.<joint>.trajectory; 0 = not checked",
-          read_only=False, **_NONNEG),
-    Param('goal_tolerance', 'per_joint', ROS_NOT_CHECKED,
-          'trajectory: largest |ε| per joint at the end for the goal to succeed (rad); '
-          "JTC's constraints.<joint>.goal; 0 = not checked", read_only=False, **_NONNEG),
-    Param('stopped_velocity_tolerance', 'float', 0.01,
-          'trajectory: largest |q̇ − q̇_d| at the end for the goal to succeed (rad/s); '
-          "JTC's constraints.stopped_velocity_tolerance; 0 = not checked", read_only=False,
-          **_NONNEG),
-    Param('goal_time', 'float', 0.0,
-          'trajectory: time after the last point to meet the goal tolerances, else the goal '
-          "is aborted (s); JTC's constraints.goal_time; 0 = wait without limit",
-          read_only=False, **_NONNEG),
-    Param('start_tolerance', 'per_joint', 0.01,
-          'trajectory: largest distance of a first point at time_from_start 0 from the '
-          'desired position, per joint (rad), else the goal is refused (JTC would jump to '
-          'it); 0 = not checked', read_only=False, **_NONNEG),
-    Param('allow_partial_joints_goal', 'bool', False,
-          'trajectory: accept goals that name only some joints (the others hold); as JTC\'s',
-          read_only=False),
-    Param('allow_nonzero_velocity_at_trajectory_end', 'bool', False,
-          'trajectory: accept goals whose last point has a non-zero velocity or acceleration; '
-          "as JTC's", read_only=False),
-    Param('interpolation_method', 'str', 'splines',
-          "trajectory: JTC's: splines (linear, cubic or quintic segments, by what the points "
-          "give) or none (each point's values from its time on: steps)",
-          choices=('splines', 'none'), read_only=False),
-    Param('cmd_timeout', 'float', 0.0,
-          "trajectory: JTC's: a goal not finished this long after its last point is aborted "
-          'and the arm holds (s); must exceed goal_time; 0 = never', read_only=False,
-          **_NONNEG),
-    Param('continuous_joints', 'str_list', ('',),
-          'trajectory: joints that turn without limit (angles wrap at ±π: goals take the short '
-          "way, errors are wrapped); JTC reads them from the URDF; [''] = none"),
-)
+#: What the ROS parameters say differently from the core's settings (the encodings above).
+_ROS_TRAJECTORY = {
+    'position_min': dict(default=ROS_NO_POSITION_LIMIT, description=(
+        'trajectory: lowest position a trajectory point may give, per joint (rad); a joint '
+        'with position_min = position_max = 0 has no limits')),
+    'position_max': dict(default=ROS_NO_POSITION_LIMIT, description=(
+        'trajectory: highest position a trajectory point may give, per joint (rad); 0 and 0 '
+        '= no limits')),
+    'start_tolerance': dict(description=(
+        'trajectory: largest distance of a first point at time_from_start 0 from the '
+        'desired position, per joint (rad), else the goal is refused (JTC would jump to '
+        'it); 0 = not checked')),
+    'continuous_joints': dict(default=('',), description=(
+        'trajectory: joints that turn without limit (angles wrap at ±π: goals take the short '
+        "way, errors are wrapped); JTC reads them from the URDF; [''] = none")),
+}
+
+
+def _ros_trajectory_parameter(param: Param) -> Param:
+    """The controller parameter of a trajectory setting: finite numbers (the core's inf is
+    the ROS encodings' 0), and what :data:`_ROS_TRAJECTORY` says."""
+    changes = dict(_ROS_TRAJECTORY.get(param.name, {}))
+    if param.type in ('float', 'per_joint'):
+        if param.low is None:
+            changes.update(low=-INF, low_inclusive=False)
+        if param.high is None:
+            changes.update(high=INF, high_inclusive=False)
+    return replace(param, **changes)
+
+
+TRAJECTORY_PARAMETERS = tuple(_ros_trajectory_parameter(p)
+                              for p in TRAJECTORY_SETTINGS_PARAMETERS)
 TRAJECTORY_PARAMETER_NAMES = tuple(p.name for p in TRAJECTORY_PARAMETERS)
 OPTION_PARAMETER_NAMES = tuple(p.name for p in OPTION_PARAMETERS)
 

@@ -94,12 +94,13 @@ from pathlib import Path
 
 import numpy as np
 
+from ..params import per_joint_list
 from . import Hold
+from .trajectory_parameters import TRAJECTORY_SETTINGS_PARAMETERS
 
 NS_PER_S = 1_000_000_000
 # JTC calls a final velocity zero up to the float32 epsilon (std::numeric_limits<float>).
 NONZERO_AT_END = float(np.finfo(np.float32).eps)
-INTERPOLATION_METHODS = ('splines', 'none')
 VELOCITY_SUFFIX = '/velocity'
 ACCELERATION_SUFFIX = '/acceleration'
 TIME_COLUMN = 'time_from_start'
@@ -294,18 +295,6 @@ def check_goal(goal: TrajectoryGoal) -> None:
 
 
 # --- settings ------------------------------------------------------------------------------
-def _per_joint(name: str, value, n: int, low: float | None = None) -> tuple:
-    array = np.broadcast_to(np.asarray(value, dtype=float), (n,)) if np.ndim(value) == 0 \
-        else np.asarray(value, dtype=float)
-    if array.shape != (n,):
-        raise ValueError(f'{name} must be one number or {n} (one per joint), got {value!r}')
-    if np.isnan(array).any():
-        raise ValueError(f'{name} must not be NaN, got {value!r}')
-    if low is not None and (array < low).any():
-        raise ValueError(f'{name} must be >= {low:g}, got {value!r}')
-    return tuple(float(v) for v in array)
-
-
 @dataclass(frozen=True)
 class TrajectorySettings:
     """What the controller accepts and checks; names follow JTC's parameters.
@@ -356,38 +345,24 @@ class TrajectorySettings:
             raise ValueError(f'joints must be distinct non-empty names, got {list(joints)!r}')
         n = len(joints)
         object.__setattr__(self, 'joints', joints)
-        for name in ('position_min', 'position_max'):
-            object.__setattr__(self, name, _per_joint(name, getattr(self, name), n))
-        for name in ('path_tolerance', 'goal_tolerance', 'start_tolerance'):
-            object.__setattr__(self, name, _per_joint(name, getattr(self, name), n, low=0.0))
+        for param in TRAJECTORY_SETTINGS_PARAMETERS:  # each field checked by its Param, once
+            value = param.validate(getattr(self, param.name), n)
+            if param.type in ('per_joint', 'str_list'):
+                value = tuple(per_joint_list(param.name, value, n)
+                              if param.type == 'per_joint' else value)
+            object.__setattr__(self, param.name, value)
         low, high = np.array(self.position_min), np.array(self.position_max)
         if (low > high).any():
             wrong = [joints[i] for i in np.flatnonzero(low > high)]
             raise ValueError(f'position_min > position_max for joint(s) {wrong}')
-        for name in ('stopped_velocity_tolerance', 'goal_time'):
-            value = float(getattr(self, name))
-            if math.isnan(value) or value < 0:
-                raise ValueError(f'{name} must be >= 0, got {getattr(self, name)!r}')
-            object.__setattr__(self, name, value)
-        object.__setattr__(self, 'allow_partial_joints_goal', bool(self.allow_partial_joints_goal))
-        object.__setattr__(self, 'allow_nonzero_velocity_at_trajectory_end',
-                           bool(self.allow_nonzero_velocity_at_trajectory_end))
-        if self.interpolation_method not in INTERPOLATION_METHODS:
-            raise ValueError(f'interpolation_method must be one of {INTERPOLATION_METHODS}, '
-                             f'got {self.interpolation_method!r}')
-        cmd_timeout = float(self.cmd_timeout)
-        if math.isnan(cmd_timeout) or cmd_timeout < 0:
-            raise ValueError(f'cmd_timeout must be >= 0, got {self.cmd_timeout!r}')
+        cmd_timeout = self.cmd_timeout
         if 0 < cmd_timeout <= self.goal_time:
             raise ValueError(f'cmd_timeout ({cmd_timeout:g} s) must be longer than goal_time '
                              f'({self.goal_time:g} s), or 0')
-        object.__setattr__(self, 'cmd_timeout', cmd_timeout)
-        continuous = tuple(self.continuous_joints)
-        unknown = [j for j in continuous if j not in joints]
+        unknown = [j for j in self.continuous_joints if j not in joints]
         if unknown:
             raise ValueError(f'continuous_joints {unknown} are not among the joints '
                              f'{list(joints)}')
-        object.__setattr__(self, 'continuous_joints', continuous)
 
     @property
     def continuous_mask(self) -> np.ndarray:
