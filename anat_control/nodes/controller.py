@@ -133,6 +133,7 @@ from ..configuration import (
 from ..configuration.runtime import apply_changes, check_changeable, group_changes
 from ..control.core import NO_GOAL_ID, Command, ControllerCore, RefusalReason, Refused
 from ..control.diagnostics import ControllerDiagnostics, unconfigured_report
+from ..control.options import OWN_MODES
 from ..control.qos import COMMAND_PUBLISHER_QOS
 from ..laws import SIGNALS, warm_up
 from ..reference.trajectory import (
@@ -570,7 +571,7 @@ class ControllerNode(LifecycleNode):
             f'{stop.reason}: stopped commanding'
             + (' after one zero command' if stop.zero_command is not None else '')
             + '; the next state restarts the law'
-            + (' holding the measured pose' if self.core.mode in ('hold', 'trajectory')
+            + (' holding the measured pose' if self.core.mode in OWN_MODES
                or self.core.resume_after_stop == 'hold' else ''))
         self.publish_statuses()
 
