@@ -1044,10 +1044,11 @@ def test_a_misspelt_parameter_is_named_with_its_close_match(nodes, tmp_path, mod
 
 def test_runtime_parameter_changes_are_validated(nodes):
     controller = nodes.node('controller', 'controller')
-    changes = [['lambda1', [-1.0, 5.0, 5.0]], ['alpha', 0.7], ['state_timeout_s', 1.0],
+    # lockstep is read only (state_timeout_s, which was too, may change at run time now)
+    changes = [['lambda1', [-1.0, 5.0, 5.0]], ['alpha', 0.7], ['lockstep', True],
                ['lambda1', [4.0, 4.5, 5.0]], ['switching_gain', 3.0],
                ['effort_limits', [0.0, 20.0, 0.0]], ['m_bar', [0.1, 0.2]]]
-    names = ['lambda1', 'alpha', 'state_timeout_s', 'switching_gain', 'effort_limits', 'm_bar']
+    names = ['lambda1', 'alpha', 'lockstep', 'switching_gain', 'effort_limits', 'm_bar']
     client = nodes.script('params', PARAM_SCRIPT, json.dumps(changes), json.dumps(names))
     assert client.wait_exit(60.0) == 0, client.tail() + controller.tail()
     lines = [json.loads(line) for line in client.text().splitlines() if line.startswith('{')]
@@ -1061,7 +1062,7 @@ def test_runtime_parameter_changes_are_validated(nodes):
         assert word in refused['reason'], refused
     assert accepted['successful'] and accepted_scalar['successful'], results
     assert accepted_limits['successful'], accepted_limits  # 0 = no limit, as in the file
-    assert got == {'lambda1': [4.0, 4.5, 5.0], 'alpha': 0.25, 'state_timeout_s': 0.5,
+    assert got == {'lambda1': [4.0, 4.5, 5.0], 'alpha': 0.25, 'lockstep': False,
                    'switching_gain': 3.0, 'effort_limits': [0.0, 20.0, 0.0],
                    'm_bar': [0.15, 0.15, 0.15]}, got
     assert controller.alive()

@@ -163,6 +163,7 @@ PUBLISHER_DEPTH = 3000
 PROFILE_SAMPLES = 1_000_000
 STATE_QUEUE_DEPTH = 100  # also the most states taken at once in real time
 TRAJECTORY_QUEUE_DEPTH = 10  # JTC's
+CHANGED = {'law': 'gains', 'trajectory': 'trajectory settings', 'options': 'options'}  # logs
 NS_PER_S = 1_000_000_000
 STATUS_LEVEL = {Outcome.ACCEPTED: DiagnosticStatus.OK, Outcome.SUCCEEDED: DiagnosticStatus.OK,
                 Outcome.REPLACED: DiagnosticStatus.WARN, Outcome.REFUSED: DiagnosticStatus.ERROR,
@@ -328,7 +329,7 @@ class ControllerNode(LifecycleNode):
             self.get_logger().warning(f'parameter change refused: {error}')
             return SetParametersResult(successful=False, reason=str(error))
         for group, values in applied.items():
-            self.get_logger().info(f'{group} changed: {values}')
+            self.get_logger().info(f'{CHANGED[group]} changed: {values}')
         if self.core.state_timeout_s != timeout:
             self._restart_timer()
         self._publish_settings()
