@@ -90,11 +90,13 @@ def test_colcon_build_installs_runnable_nodes(tmp_path, ros_env):
                                        'autostart:=true', '-p', 'lockstep:=true'], cwd=tmp_path,
                                       env=env, stdout=log, stderr=subprocess.STDOUT)
     try:
+        # A guard against a hang, not a time limit: the fresh install compiles the laws with
+        # numba from an empty cache, 20-45 s per node on a loaded 2-core machine (measured).
         with open(plant_log, 'w') as log:
             plant = subprocess.run(
                 [str(bin_dir / 'plant'), *params, '-p', 'clock:=lockstep',
                  '-p', 'duration_s:=2.0'],
-                cwd=tmp_path, env=env, stdout=log, stderr=subprocess.STDOUT, timeout=45)
+                cwd=tmp_path, env=env, stdout=log, stderr=subprocess.STDOUT, timeout=180)
     finally:
         controller_code = stop(controller)
     plant_text = plant_log.read_text()
