@@ -21,6 +21,7 @@ from __future__ import annotations
 from dataclasses import asdict, field, make_dataclass, replace
 import math
 
+import numba
 import numpy as np
 
 from ..params import Param
@@ -171,6 +172,9 @@ class TdeLaw:
                              'controller a model_file or robot_description')
         if settings.supervisor != 'off' and self.batch is not None:
             raise ValueError('the supervisor runs on a single arm, not a batch')
+        if settings.estimate_delay and settings.tde_torque == 'measured' \
+                and self.batch is not None:
+            raise ValueError('estimate_delay runs on a single arm, not a batch')
         changed_law = self._settings is None or settings.law != self._settings.law
         self._settings, self._gains, self._scalars = settings, gains, scalars
         if changed_law:
@@ -213,13 +217,8 @@ class TdeLaw:
         one in use only when its sum is below half of the other's (one bad sample does not
         switch it). Sets the kernel's ``command_delay_samples``."""
         sent = self._state[tde.STATE.sent1:tde.STATE.sent1 + tde.MAX_DELAY_SAMPLES + 1]
-        usable = np.isfinite(effort)
-        mismatch = np.abs(sent[:, usable] - effort[usable]).sum(axis=1)
-        self._delay_mismatch *= self.DELAY_MEMORY
-        self._delay_mismatch += mismatch
-        best = int(np.argmin(self._delay_mismatch))
-        if best != self._delay and \
-                self._delay_mismatch[best] < 0.5 * self._delay_mismatch[self._delay]:
+        best = _best_delay(sent, effort, self._delay_mismatch, self.DELAY_MEMORY, self._delay)
+        if best != self._delay:
             self._delay = best
             self._scalars[tde.SCALARS.command_delay_samples] = best
 
@@ -332,6 +331,25 @@ class TdeLaw:
     def signals(self) -> dict[str, np.ndarray]:
         """The last sample's τ, ε, σ, S and Ĥ (copies); NaN where a law has none."""
         return {name: self._out[..., getattr(tde.OUT, name), :].copy() for name in SIGNALS}
+
+
+@numba.njit(cache=True)
+def _best_delay(sent, effort, mismatch, memory, delay):
+    """TdeLaw._estimate_delay's sums (in place) and the lag they choose (compiled: it runs
+    at every sample)."""
+    for lag in range(sent.shape[0]):
+        total = 0.0
+        for j in range(effort.size):
+            if math.isfinite(effort[j]):
+                total += abs(sent[lag, j] - effort[j])
+        mismatch[lag] = mismatch[lag] * memory + total
+    best = 0
+    for lag in range(1, mismatch.size):
+        if mismatch[lag] < mismatch[best]:
+            best = lag
+    if best != delay and mismatch[best] < 0.5 * mismatch[delay]:
+        return best
+    return delay
 
 
 def make_law(settings: LawSettings | dict | None = None, n_joints: int = 3,

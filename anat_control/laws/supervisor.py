@@ -32,10 +32,10 @@ the new M̄) for the log, ``~/settings`` and ``/diagnostics``.
 """
 from __future__ import annotations
 
-import collections
 from dataclasses import dataclass
 import math
 
+import numba
 import numpy as np
 
 from ..params import Param
@@ -150,23 +150,15 @@ class Supervisor:
         self._pinned_since = np.full(n, math.nan)
         self.stop_reason: str | None = None
         self.measured_gain = np.full(n, math.nan)  # the last r̂, times each joint's share
-        # (Δ²τ, its weight, r̂) of the last samples (None: too weak to measure)
-        self._recent = collections.deque(maxlen=MAX_DELAY_SAMPLES + 2)
+        # The last RING samples' (Δ²τ, its weight Σ Δ²τ²/M̄, r̂), r̂ NaN where too weak to
+        # measure; _ring_index = (next slot, samples held)
+        self._ring_torque = np.zeros((RING, n))
+        self._ring_weight = np.zeros(RING)
+        self._ring_gain = np.full(RING, math.nan)
+        self._ring_index = np.zeros(2, dtype=np.int64)
+        self._pinned_event = np.zeros(n, dtype=np.bool_)
+        self._info = np.zeros(INFO_SIZE)
         self.delay = 0  # the actuation delay in samples, set by the law (TdeLaw)
-
-    def _ramp(self, t: float, period: float) -> None:
-        """M̄ of the soft start at time t: start_scale · M̄ rising to M̄, under the caps.
-
-        The start never goes below (period / 10 ms)³ of M̄: the low end of the band rises
-        with the period (about h λ1, docs/hold.md), so at 100 Hz the whole M̄ is needed from
-        the start, at 1 kHz 0.1 % would do.
-        """
-        if self._ramp_from is None:
-            self._ramp_from = t
-            self._start = min(1.0, max(self.start_scale, (period / SLOW_PERIOD_S) ** 3))
-        share = min((t - self._ramp_from) / self.ramp_s, 1.0)
-        self.m_bar = np.minimum(self.configured * self._start ** (1.0 - share)
-                                * self._lowered, self.cap)
 
     @property
     def scale(self) -> np.ndarray:
@@ -177,64 +169,11 @@ class Supervisor:
         """``m_bar`` (a nominal M̄, e.g. taken from a model at this pose) times :attr:`scale`."""
         return np.asarray(m_bar, dtype=float) * self.scale
 
-    def _judge_mode(self, t: float, d2_torque: np.ndarray, d2_accel: np.ndarray) -> bool:
-        """The gain of the mode the torques move in, and M̄ lowered where it lives.
-
-        The TDE loop of all joints is that of M⁻¹M̄, whose eigenvalues are similar to those of
-        the symmetric M̄^½M⁻¹M̄^½. With x = M̄⁻¹Δ²τ (the commanded change of acceleration) and
-        Δ²a = M⁻¹Δ²τ, its Rayleigh quotient along the observed direction is
-
-            r̂ = Σ Δ²τ_j Δ²a_j / Σ Δ²τ_j² / M̄_j,
-
-        which is the eigenvalue when one mode dominates (as a growing one soon does), and
-        joint j's share in it (its participation, the relative sensitivity of r to M̄_j) is
-        p_j = (Δ²τ_j² / M̄_j) / Σ (Δ²τ_i² / M̄_i). On one joint, r̂ = M̄ Δ²a / Δ²τ.
-        """
-        m_bar = self.m_bar
-        weight = d2_torque ** 2 / m_bar
-        total = float(np.sum(weight))
-        # strong: a joint's commanded change of acceleration Δ²τ/M̄ above accel_step (the
-        # TDE passes the measured acceleration's noise on as M̄ times it: the same share of
-        # noise at any M̄, also while the soft start raises it)
-        strong = bool(np.any(np.abs(d2_torque) > self.accel_step * m_bar)) and total > 0
-        gain = float(np.dot(d2_torque, d2_accel)) / total if strong else math.nan
-        share = weight / total if strong else np.zeros_like(weight)
-        if strong:
-            self.measured_gain = gain * share  # what each joint contributes
-        # A TDE mode above its band flips sign every d + 1 samples and grows (d the actuation
-        # delay: its poles are near the (d+1)-th roots of 1 − r < −1): it counts when the
-        # samples d + 1 apart both measure it above the band, with Δ²τ opposed and growing.
-        # Smooth motion and noise give single samples of any ratio, and the shake left by a
-        # mode whose M̄ was just lowered decays; neither counts.
-        self._recent.append((d2_torque, total, gain) if strong else None)
-        lag = min(self.delay, len(self._recent) - 1)
-        previous = self._recent[-2 - lag] if len(self._recent) >= 2 + lag else None
-        if not strong or previous is None or not (
-                gain > self.gain_high and previous[2] > self.gain_high
-                and np.dot(d2_torque, previous[0]) < 0 and total > previous[1]):
-            return False
-        factor = self.gain_target / gain
-        # each joint by its share (the leading one by the whole factor): to first order r
-        # falls by factor^(Σp²/max p), and a mode still too high is found again
-        exponent = share / share.max()
-        exponent[exponent < MIN_SHARE] = 0.0  # not in this mode: left as it is
-        floor = self.min_scale * self.configured
-        lowered = np.maximum(m_bar * factor ** exponent, floor)
-        lead = int(np.argmax(share))
-        if m_bar[lead] <= floor[lead]:
-            self.stop_reason = (f'joint {lead}: TDE gain {gain:.3g} above '
-                                f'{self.gain_high:g} at the smallest M̄ ({floor[lead]:.3g})')
-            return False
-        self._lowered *= lowered / m_bar
-        self.m_bar = lowered
-        self.cap[lead] = min(self.cap[lead], lowered[lead])
-        self._recent.clear()  # judged afresh at the new M̄
-        self.events.append(Event(t, lead, f'TDE gain {gain:.3g} > {self.gain_high:g} '
-                                 f'(share {share[lead]:.2f})', float(lowered[lead])))
-        return True
-
     def observe(self, t: float, period: float, acted, accel, tau_sent) -> bool:
         """Take one sample; return whether M̄ changed (then :attr:`m_bar` is the new one).
+
+        The arithmetic is :func:`_observe` (compiled: it runs at every sample, at 1 kHz in a
+        node); this records what it did.
 
         Parameters
         ----------
@@ -251,33 +190,170 @@ class Supervisor:
         """
         if not self.enabled or self.stop_reason is not None:
             return False
-        changed = False
-        if self.start_scale < 1.0:
-            before = self.m_bar
-            self._ramp(t, period)
-            changed = not np.array_equal(before, self.m_bar)
-        d2_torque = acted - 2.0 * self._torque[0] + self._torque[1]
-        d2_accel = accel - 2.0 * self._accel[0] + self._accel[1]
-        changed |= self._judge_mode(t, d2_torque, d2_accel)
-        if self.stop_reason is not None:
-            return changed
-        pinned = np.abs(tau_sent) >= self.limits
-        self._pinned_since[~pinned] = math.nan
-        start = pinned & np.isnan(self._pinned_since)
-        self._pinned_since[start] = t
-        for j in np.flatnonzero(pinned & (t - self._pinned_since >= self.pinned_s)):
-            floor = self.min_scale * self.configured[j]
-            if self.m_bar[j] <= floor:
-                self.stop_reason = (f'joint {j}: torque at its limit for {self.pinned_s:g} s '
-                                    f'at the smallest M̄ ({floor:.3g})')
-                return changed
-            self.m_bar[j] = self.cap[j] = max(0.5 * self.m_bar[j], floor)
-            self._pinned_since[j] = t
-            self.events.append(Event(t, int(j), f'torque at its limit for {self.pinned_s:g} s',
-                                     float(self.m_bar[j])))
-            changed = True
-        self._torque[1] = self._torque[0]
-        self._torque[0] = acted
-        self._accel[1] = self._accel[0]
-        self._accel[0] = accel
-        return changed
+        if self._ramp_from is None:
+            # the soft start begins at the first sample; never below (period / 10 ms)³ of M̄:
+            # the low end of the band rises with the period (about h λ1, docs/hold.md), so at
+            # 100 Hz the whole M̄ is needed from the start, at 1 kHz 0.1 % would do
+            self._ramp_from = float(t)
+            self._start = min(1.0, max(self.start_scale, (period / SLOW_PERIOD_S) ** 3))
+        settings = np.array([self.gain_high, self.gain_target, self.min_scale,
+                             self.accel_step, self.pinned_s, self.start_scale, self.ramp_s,
+                             self._ramp_from, self._start])
+        code = _observe(float(t), settings, int(self.delay),
+                        np.asarray(acted, dtype=float), np.asarray(accel, dtype=float),
+                        np.asarray(tau_sent, dtype=float), self._torque, self._accel,
+                        self._pinned_since, self.m_bar, self.configured, self.cap,
+                        self._lowered, self.limits, self.measured_gain, self._ring_torque,
+                        self._ring_weight, self._ring_gain, self._ring_index,
+                        self._pinned_event, self._info)
+        info = self._info
+        lead = int(info[INFO_LEAD])
+        if code & LOWERED:
+            self.events.append(Event(float(t), lead, f'TDE gain {info[INFO_GAIN]:.3g} > '
+                                     f'{self.gain_high:g} (share {info[INFO_SHARE]:.2f})',
+                                     float(self.m_bar[lead])))
+        if code & STOP_MODE:
+            self.stop_reason = (f'joint {lead}: TDE gain {info[INFO_GAIN]:.3g} above '
+                                f'{self.gain_high:g} at the smallest M̄ '
+                                f'({info[INFO_FLOOR]:.3g})')
+        for j in np.flatnonzero(self._pinned_event):
+            self.events.append(Event(float(t), int(j), f'torque at its limit for '
+                                     f'{self.pinned_s:g} s', float(self.m_bar[j])))
+        if code & STOP_PINNED:
+            joint = int(info[INFO_PINNED])
+            self.stop_reason = (f'joint {joint}: torque at its limit for {self.pinned_s:g} s '
+                                f'at the smallest M̄ ({info[INFO_FLOOR]:.3g})')
+        return bool(code & CHANGED)
+
+
+# --- the compiled sample ------------------------------------------------------------------
+#: Samples of (Δ²τ, weight, r̂) kept: enough to look d + 1 back for the largest delay.
+RING = MAX_DELAY_SAMPLES + 2
+#: Bits of _observe's result.
+CHANGED, LOWERED, STOP_MODE, STOP_PINNED = 1, 2, 4, 8
+
+
+#: Slots of _observe's info array: the lowered mode's leading joint, its measured gain and
+#: share, the floor M̄ of a stop, the joint of a pinned stop.
+INFO_LEAD, INFO_GAIN, INFO_SHARE, INFO_FLOOR, INFO_PINNED = range(5)
+INFO_SIZE = 5
+
+
+@numba.njit(cache=True)
+def _observe(t, settings, delay, acted, accel, tau_sent, torque, accel_hist, pinned_since,
+             m_bar, configured, cap, lowered, limits, measured_gain, ring_torque, ring_weight,
+             ring_gain, ring_index, pinned_event, info):
+    """One sample of the supervisor (Supervisor.observe): the soft start, the judgement of
+    the mode the torques move in, the pinned check; updates the arrays in place and returns
+    the bits CHANGED, LOWERED, STOP_MODE, STOP_PINNED (details in ``info``).
+
+    The mode: the TDE loop of all joints is that of M⁻¹M̄, whose eigenvalues are those of
+    the symmetric M̄^½M⁻¹M̄^½. With x = M̄⁻¹Δ²τ (the commanded change of acceleration) and
+    Δ²a = M⁻¹Δ²τ, its Rayleigh quotient along the observed direction is
+
+        r̂ = Σ Δ²τ_j Δ²a_j / Σ Δ²τ_j² / M̄_j,
+
+    the eigenvalue when one mode dominates (as a growing one soon does); joint j's share in
+    it (its participation, the relative sensitivity of r to M̄_j) is
+    p_j = (Δ²τ_j² / M̄_j) / Σ (Δ²τ_i² / M̄_i). On one joint, r̂ = M̄ Δ²a / Δ²τ.
+    """
+    gain_high, gain_target, min_scale, accel_step, pinned_s = settings[0:5]
+    start_scale, ramp_s, ramp_from, start = settings[5:9]
+    n = m_bar.size
+    code = 0
+    pinned_event[:] = False
+    if start_scale < 1.0:  # the soft start: start · M̄ rising geometrically to M̄
+        share_of_ramp = min((t - ramp_from) / ramp_s, 1.0)
+        for j in range(n):
+            value = min(configured[j] * start ** (1.0 - share_of_ramp) * lowered[j], cap[j])
+            if value != m_bar[j]:
+                code |= CHANGED
+            m_bar[j] = value
+    d2_torque = acted - 2.0 * torque[0] + torque[1]
+    d2_accel = accel - 2.0 * accel_hist[0] + accel_hist[1]
+    weight = d2_torque ** 2 / m_bar
+    total = 0.0
+    strong = False
+    for j in range(n):
+        total += weight[j]
+        # strong: a joint's commanded change of acceleration Δ²τ/M̄ above accel_step (the
+        # TDE passes the measured acceleration's noise on as M̄ times it: the same share of
+        # noise at any M̄, also while the soft start raises it)
+        if abs(d2_torque[j]) > accel_step * m_bar[j]:
+            strong = True
+    strong = strong and total > 0.0
+    gain = math.nan
+    if strong:
+        dot = 0.0
+        for j in range(n):
+            dot += d2_torque[j] * d2_accel[j]
+        gain = dot / total
+        for j in range(n):
+            measured_gain[j] = gain * weight[j] / total  # what each joint contributes
+    # A TDE mode above its band flips sign every d + 1 samples and grows (d the actuation
+    # delay: its poles are near the (d+1)-th roots of 1 − r < −1): it counts when the samples
+    # d + 1 apart both measure it above the band, with Δ²τ opposed and growing. Smooth
+    # motion and noise give single samples of any ratio, and the shake left by a mode whose
+    # M̄ was just lowered decays; neither counts.
+    slot = ring_index[0]
+    ring_torque[slot] = d2_torque
+    ring_weight[slot] = total
+    ring_gain[slot] = gain  # NaN: too weak to measure
+    ring_index[0] = (slot + 1) % RING
+    ring_index[1] = min(ring_index[1] + 1, RING)
+    held = ring_index[1]
+    lag = min(delay, held - 1)
+    if strong and held >= 2 + lag:
+        back = (slot - 1 - lag) % RING
+        opposed = 0.0
+        for j in range(n):
+            opposed += d2_torque[j] * ring_torque[back, j]
+        if gain > gain_high and ring_gain[back] > gain_high and opposed < 0.0 \
+                and total > ring_weight[back]:
+            factor = gain_target / gain
+            lead = 0
+            for j in range(n):
+                if weight[j] > weight[lead]:
+                    lead = j
+            info[INFO_LEAD] = lead
+            info[INFO_GAIN] = gain
+            info[INFO_SHARE] = weight[lead] / total
+            floor_lead = min_scale * configured[lead]
+            if m_bar[lead] <= floor_lead:
+                info[INFO_FLOOR] = floor_lead
+                return code | STOP_MODE
+            # each joint by its share (the leading one by the whole factor): to first order r
+            # falls by factor^(Σp²/max p), and a mode still too high is found again
+            for j in range(n):
+                exponent = weight[j] / weight[lead]
+                if exponent < MIN_SHARE:
+                    exponent = 0.0  # not in this mode: left as it is
+                value = max(m_bar[j] * factor ** exponent, min_scale * configured[j])
+                lowered[j] *= value / m_bar[j]
+                m_bar[j] = value
+            cap[lead] = min(cap[lead], m_bar[lead])
+            ring_index[1] = 0  # judged afresh at the new M̄
+            code |= CHANGED | LOWERED
+    for j in range(n):
+        pinned = abs(tau_sent[j]) >= limits[j]
+        if not pinned:
+            pinned_since[j] = math.nan
+            continue
+        if math.isnan(pinned_since[j]):
+            pinned_since[j] = t
+        if t - pinned_since[j] >= pinned_s:
+            floor = min_scale * configured[j]
+            if m_bar[j] <= floor:
+                info[INFO_FLOOR] = floor
+                info[INFO_PINNED] = j
+                return code | STOP_PINNED
+            m_bar[j] = max(0.5 * m_bar[j], floor)
+            cap[j] = m_bar[j]
+            pinned_since[j] = t
+            pinned_event[j] = True
+            code |= CHANGED
+    torque[1] = torque[0]
+    torque[0] = acted
+    accel_hist[1] = accel_hist[0]
+    accel_hist[0] = accel
+    return code
