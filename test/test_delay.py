@@ -146,3 +146,22 @@ def test_perturbed_arms_change_what_they_say():
     assert heavy.params.link_masses == (4.0, 3.0, 2.0)
     with pytest.raises(ValueError, match='mass_scale'):
         ArmPerturbation(mass_scale=0.0)
+
+
+def test_a_torque_held_at_its_limit_stops_the_arm_after_pinned_stop_s():
+    """Limits far below the arm's gravity: halving M̄ cannot free the torque, so after
+    supervisor_pinned_stop_s in a row the supervisor stops (the offline run ends there)."""
+    scenario, settings = offline_run(arm_file('ur5e'))
+    settings = settings.replace(supervisor='adapt', effort_limits=[5.0] * 6,
+                                supervisor_pinned_s=0.05, supervisor_pinned_stop_s=0.3)
+    trace = simulate(scenario.replace(duration=2.0), settings)
+    report = trace.settings['supervisor']
+    assert 'in a row' in report['stop']
+    joint = int(report['stop'].split()[1].rstrip(':'))
+    pinned = np.abs(trace.tau[:-1, joint]) >= 5.0 * (1 - 1e-9)  # the commands sent
+    assert pinned[-1]
+    free = np.flatnonzero(~pinned)
+    first = trace.t[free[-1] + 1 if free.size else 0]  # that joint's run at its limit began
+    # judged on the command sent at the previous sample: stopped one period after 0.3 s
+    assert trace.t[-1] - first == pytest.approx(0.3 + scenario.control_period, abs=1e-6)
+    assert any('torque at its limit' in event['what'] for event in report['events'])

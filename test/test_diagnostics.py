@@ -212,3 +212,32 @@ def test_a_controller_that_falls_behind_warns():
     assert report.message == '4 states answered after the next was measured (the controller ' \
         'fell behind)'
     assert values(report)['late commands fed back as measured effort'] == '4'
+
+
+def test_the_supervisors_changes_warn_once_and_its_scales_are_reported():
+    # effort limits far below what the error asks for: the torque is pinned, and after
+    # supervisor_pinned_s the supervisor halves that joint's M̄ (an event)
+    core = ControllerCore(J3, {'supervisor': 'adapt', 'effort_limits': 0.05,
+                               'supervisor_pinned_s': 0.05})
+    diagnostics = ControllerDiagnostics(core, now_s=0.0)
+    quiet = values(diagnostics.report(now_s=0.5))
+    assert quiet['supervisor changes'] == '0'
+    assert {quiet[f'supervisor m_bar scale {j}'] for j in J3} == {'1'}
+    feed(core, range(1), q=Q0)  # the hold's pose
+    feed(core, range(1, 30), q=Q0 + 0.3)  # pushed away: the hold pulls at its limits
+    report = diagnostics.report(now_s=1.0)
+    v = values(report)
+    changes = int(v['supervisor changes'])
+    assert changes >= 1 and report.level == WARN
+    assert 'supervisor lowered M̄ of' in report.message and 'torque at its limit' in report.message
+    assert any(float(v[f'supervisor m_bar scale {j}']) < 1.0 for j in J3)
+    assert v['supervisor last change'].split(' at ')[0] in J3
+    # the next window without a change: no warning about it
+    again = diagnostics.report(now_s=2.0)
+    assert 'supervisor lowered' not in again.message
+
+
+def test_no_supervisor_no_supervisor_values():
+    core = ControllerCore(J3)
+    report = ControllerDiagnostics(core, now_s=0.0).report(now_s=1.0)
+    assert not any(key.startswith('supervisor') for key, _ in report.values)

@@ -110,7 +110,35 @@ class ControllerDiagnostics:
         self.hardware_id = hardware_id
         self._previous = core.counters()
         self._previous_s = float(now_s)
+        self._supervisor_events = self._events_now()
         core.take_window_peaks()  # the first window starts now
+
+    def _events_now(self) -> int:
+        report = self.core.supervisor_report()
+        return 0 if report is None else len(report['events'])
+
+    def _supervisor_part(self, warnings: list) -> list:
+        """The supervisor's values (M̄ scale and measured TDE gain per joint, its changes)
+        and a WARN for the M̄ it lowered in this window (none without a supervisor)."""
+        report = self.core.supervisor_report()
+        if report is None:
+            return []
+        events = report['events']
+        new = events[self._supervisor_events:]
+        self._supervisor_events = len(events)
+        if new:
+            lowered = sorted({event['joint'] for event in new})
+            warnings.append(f'supervisor lowered M̄ of {", ".join(lowered)} '
+                            f'({len(new)} change{"s" if len(new) > 1 else ""} in the last '
+                            f'window): {new[-1]["what"]}')
+        return [('supervisor changes', str(len(events))),
+                ('supervisor last change', '' if not events else
+                 f'{events[-1]["joint"]} at {events[-1]["t"]:.3f} s: {events[-1]["what"]}'),
+                *((f'supervisor m_bar scale {joint}', number(report['scale'][i]))
+                  for i, joint in enumerate(self.core.joints)),
+                *((f'supervisor measured tde gain {joint}',
+                   number(report['measured_tde_gain'][i]))
+                  for i, joint in enumerate(self.core.joints))]
 
     def report(self, now_s: float, lifecycle_state: str = 'active') -> DiagnosticReport:
         """The report of the window since the previous one (or since construction).
@@ -155,6 +183,7 @@ class ControllerDiagnostics:
         if new_status and status.outcome in BAD_OUTCOMES:
             warnings.append(f'trajectory goal {status.goal_id} {status.outcome.value}: '
                             f'{status.reason}')
+        supervisor = self._supervisor_part(warnings)
         rate = (counters.answered - before.answered) / window if window > 0 else None
         level, message = _level_and_message(
             errors, warnings, f'commanding: {number(rate, 4)} states answered per s')
@@ -189,6 +218,7 @@ class ControllerDiagnostics:
             ('trajectory', _trajectory_text(counters)),
             ('last goal status', '' if status is None else
              f'goal {status.goal_id} {status.outcome.value}: {status.reason}'),
+            *supervisor,
         ]
         return DiagnosticReport(self.name, level, message, tuple(values), self.hardware_id)
 

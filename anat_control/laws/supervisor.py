@@ -25,7 +25,8 @@ M̄, safe on such an arm, and raises it geometrically over ``supervisor_ramp_s``
 whose gain is found too high on the way stops there (its cap), the others reach their M̄.
 
 A torque held at its effort limit for ``supervisor_pinned_s`` halves that joint's M̄. When
-M̄ is already at its floor and the loop still shows either sign, the supervisor asks for a
+M̄ is already at its floor and the loop still shows either sign, or a torque stays at its
+limit ``supervisor_pinned_stop_s`` in a row whatever M̄ was put, the supervisor asks for a
 stop (:attr:`Supervisor.stop_reason`); the controller then stops as configured, the offline
 loop ends the run. Every change is kept in :attr:`Supervisor.events` (time, joint, what,
 the new M̄) for the log, ``~/settings`` and ``/diagnostics``.
@@ -73,6 +74,10 @@ PARAMETERS = (
     Param('supervisor_pinned_s', 'float', 0.2,
           'a torque at its effort limit this long halves that joint\'s M̄ (s)', low=0.0,
           low_inclusive=False, high=math.inf, high_inclusive=False, read_only=False),
+    Param('supervisor_pinned_stop_s', 'float', 1.0,
+          'a torque at its effort limit this long in a row, whatever M̄ the supervisor put, '
+          'stops the arm (s)', low=0.0, low_inclusive=False, high=math.inf,
+          high_inclusive=False, read_only=False),
     Param('supervisor_start_scale', 'float', 1.0,
           'soft start: the share of M̄ the law starts with, rising geometrically to all of it '
           'over supervisor_ramp_s, each joint stopping where its gain was found too high; '
@@ -127,6 +132,7 @@ class Supervisor:
         self.gain_target = float(settings.supervisor_gain_target)
         self.min_scale = float(settings.supervisor_min_scale)
         self.pinned_s = float(settings.supervisor_pinned_s)
+        self.pinned_stop_s = float(settings.supervisor_pinned_stop_s)
         limits = np.broadcast_to(np.asarray(settings.effort_limits, dtype=float), (n,))
         self.limits = limits.copy()
         self.accel_step = float(settings.supervisor_accel_step)
@@ -147,7 +153,8 @@ class Supervisor:
         n = self.n_joints
         self._torque = np.full((2, n), math.nan)   # T_{k−1}, T_{k−2}
         self._accel = np.full((2, n), math.nan)    # a_{k−1}, a_{k−2}
-        self._pinned_since = np.full(n, math.nan)
+        self._pinned_since = np.full(n, math.nan)  # since when, or since its M̄ was halved
+        self._pinned_first = np.full(n, math.nan)  # since when, in a row
         self.stop_reason: str | None = None
         self.measured_gain = np.full(n, math.nan)  # the last r̂, times each joint's share
         # The last RING samples' (Δ²τ, its weight Σ Δ²τ²/M̄, r̂), r̂ NaN where too weak to
@@ -198,14 +205,14 @@ class Supervisor:
             self._start = min(1.0, max(self.start_scale, (period / SLOW_PERIOD_S) ** 3))
         settings = np.array([self.gain_high, self.gain_target, self.min_scale,
                              self.accel_step, self.pinned_s, self.start_scale, self.ramp_s,
-                             self._ramp_from, self._start])
+                             self._ramp_from, self._start, self.pinned_stop_s])
         code = _observe(float(t), settings, int(self.delay),
                         np.asarray(acted, dtype=float), np.asarray(accel, dtype=float),
                         np.asarray(tau_sent, dtype=float), self._torque, self._accel,
-                        self._pinned_since, self.m_bar, self.configured, self.cap,
-                        self._lowered, self.limits, self.measured_gain, self._ring_torque,
-                        self._ring_weight, self._ring_gain, self._ring_index,
-                        self._pinned_event, self._info)
+                        self._pinned_since, self._pinned_first, self.m_bar,
+                        self.configured, self.cap, self._lowered, self.limits,
+                        self.measured_gain, self._ring_torque, self._ring_weight,
+                        self._ring_gain, self._ring_index, self._pinned_event, self._info)
         info = self._info
         lead = int(info[INFO_LEAD])
         if code & LOWERED:
@@ -223,6 +230,10 @@ class Supervisor:
             joint = int(info[INFO_PINNED])
             self.stop_reason = (f'joint {joint}: torque at its limit for {self.pinned_s:g} s '
                                 f'at the smallest M̄ ({info[INFO_FLOOR]:.3g})')
+        if code & STOP_HELD:
+            joint = int(info[INFO_PINNED])
+            self.stop_reason = (f'joint {joint}: torque at its limit for '
+                                f'{self.pinned_stop_s:g} s in a row')
         return bool(code & CHANGED)
 
 
@@ -230,7 +241,7 @@ class Supervisor:
 #: Samples of (Δ²τ, weight, r̂) kept: enough to look d + 1 back for the largest delay.
 RING = MAX_DELAY_SAMPLES + 2
 #: Bits of _observe's result.
-CHANGED, LOWERED, STOP_MODE, STOP_PINNED = 1, 2, 4, 8
+CHANGED, LOWERED, STOP_MODE, STOP_PINNED, STOP_HELD = 1, 2, 4, 8, 16
 
 
 #: Slots of _observe's info array: the lowered mode's leading joint, its measured gain and
@@ -241,11 +252,11 @@ INFO_SIZE = 5
 
 @numba.njit(cache=True)
 def _observe(t, settings, delay, acted, accel, tau_sent, torque, accel_hist, pinned_since,
-             m_bar, configured, cap, lowered, limits, measured_gain, ring_torque, ring_weight,
-             ring_gain, ring_index, pinned_event, info):
+             pinned_first, m_bar, configured, cap, lowered, limits, measured_gain, ring_torque,
+             ring_weight, ring_gain, ring_index, pinned_event, info):
     """One sample of the supervisor (Supervisor.observe): the soft start, the judgement of
     the mode the torques move in, the pinned check; updates the arrays in place and returns
-    the bits CHANGED, LOWERED, STOP_MODE, STOP_PINNED (details in ``info``).
+    the bits CHANGED, LOWERED, STOP_MODE, STOP_PINNED, STOP_HELD (details in ``info``).
 
     The mode: the TDE loop of all joints is that of M⁻¹M̄, whose eigenvalues are those of
     the symmetric M̄^½M⁻¹M̄^½. With x = M̄⁻¹Δ²τ (the commanded change of acceleration) and
@@ -258,7 +269,7 @@ def _observe(t, settings, delay, acted, accel, tau_sent, torque, accel_hist, pin
     p_j = (Δ²τ_j² / M̄_j) / Σ (Δ²τ_i² / M̄_i). On one joint, r̂ = M̄ Δ²a / Δ²τ.
     """
     gain_high, gain_target, min_scale, accel_step, pinned_s = settings[0:5]
-    start_scale, ramp_s, ramp_from, start = settings[5:9]
+    start_scale, ramp_s, ramp_from, start, pinned_stop_s = settings[5:10]
     n = m_bar.size
     code = 0
     pinned_event[:] = False
@@ -338,9 +349,15 @@ def _observe(t, settings, delay, acted, accel, tau_sent, torque, accel_hist, pin
         pinned = abs(tau_sent[j]) >= limits[j]
         if not pinned:
             pinned_since[j] = math.nan
+            pinned_first[j] = math.nan
             continue
         if math.isnan(pinned_since[j]):
             pinned_since[j] = t
+        if math.isnan(pinned_first[j]):
+            pinned_first[j] = t
+        if t - pinned_first[j] >= pinned_stop_s:  # halving M̄ did not free it: stop
+            info[INFO_PINNED] = j
+            return code | STOP_HELD
         if t - pinned_since[j] >= pinned_s:
             floor = min_scale * configured[j]
             if m_bar[j] <= floor:

@@ -532,7 +532,7 @@ class ControllerNode(LifecycleNode):
             self._effort_warned = True
             self.get_logger().warning(
                 'tde_torque is measured but the joint states carry no usable effort: the TDE '
-                'takes the command sent instead (see docs/delay.md for what a driver must '
+                'takes the command sent instead (see docs/mismatch.md for what a driver must '
                 'report)')
 
     def _publish_answer(self, stamp, answer: Command):
