@@ -1,6 +1,6 @@
 """The robustness matrix of issue 12 through the lab's engine, and the law update's cost.
 
-Run by hand: ``python bench/bench_matrix.py [--quick] [--workers N] [--scheduler ADDR]
+Run by hand: ``python bench/bench_matrix.py [--quick | --complete] [--workers N] [--scheduler ADDR]
 [--out bench/results/matrix.json]``.
 
 * ``matrix.<option>.pass_share``: the share of cells (:mod:`anat_control.tuning.matrix`:
@@ -74,6 +74,9 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog='bench_matrix', description=__doc__.split('\n')[0])
     parser.add_argument('--quick', action='store_true',
                         help='a small matrix (UR5e, four perturbations, 1 kHz) as a smoke run')
+    parser.add_argument('--complete', action='store_true',
+                        help='the whole matrix: 500 Hz and pose B too, SMC-TDE and TDC on every '
+                        'arm (4320 cells, hours here)')
     parser.add_argument('--workers', type=int, default=2,
                         help='local Dask workers (default 2)')
     parser.add_argument('--scheduler', default=None,
@@ -90,8 +93,17 @@ def main(argv=None) -> int:
         cells = matrix.cells(arms=('ur5e',), perturbations=('model', 'armature_0', 'masses_x2',
                                                             'ur5_like'),
                              rates_hz=(1000.0,), options=('paper', 'default'))
-    else:
+    elif args.complete:
         cells = matrix.cells(options=('paper', 'default', 'smc', 'tdc'))
+    else:
+        # what fits an hour of this machine: every arm, perturbation and delay for the
+        # paper's law and the default options at the two ends of the rates, holding at pose
+        # A, the sinusoid and the trajectory; SMC-TDE and TDC on the UR5e beside them
+        modes = ('hold_a', 'sinusoid', 'trajectory')
+        cells = matrix.cells(rates_hz=(100.0, 1000.0), modes=modes,
+                             options=('paper', 'default'))
+        cells += matrix.cells(arms=('ur5e',), rates_hz=(100.0, 1000.0), modes=modes,
+                              options=('smc', 'tdc'))
     costs = update_costs(2000 if args.quick else 20000)
     with Engine(scheduler=args.scheduler, workers=args.workers) as engine:
         engine.map(matrix.run_cells, [[cells[0]]])  # start and warm the workers
