@@ -11,10 +11,19 @@ from anat_control.configuration import arm_file, offline_run
 from anat_control.laws import LawSettings
 from anat_control.sim.scenario import get_scenario
 from anat_control.sim.simulate import simulate
+from anat_control.tuning.matrix import OPTIONS
 
 SETTLE_S = 5.0
 #: What a driver that reports the torque that acted makes possible (docs/delay.md).
 ALIGNED = {'tde_torque': 'measured', 'delay_compensation': 'predict'}
+#: The paper's law with an arm file's gains (the shipped real-arm files turn the options on).
+PAPER = OPTIONS['paper']
+
+
+def paper_file(arm: str, **options):
+    """An arm file's scenario and its gains with the paper's law (no option on)."""
+    scenario, settings = offline_run(arm_file(arm), **options)
+    return scenario, settings.replace(**PAPER)
 
 
 def worst_rms(trace, settle_s: float = SETTLE_S) -> float:
@@ -23,8 +32,11 @@ def worst_rms(trace, settle_s: float = SETTLE_S) -> float:
 
 
 def arm_run(arm: str, rate_hz: float, delay: int, duration: float = 6.0,
-            perturbation: ArmPerturbation | None = None, **options):
+            perturbation: ArmPerturbation | None = None, shipped: bool = False, **options):
+    """A run of the arm file, with the paper's law (or as ``shipped``) plus ``options``."""
     scenario, settings = offline_run(arm_file(arm), duration=duration)
+    if not shipped:
+        settings = settings.replace(**PAPER)
     scenario = scenario.replace(control_period=1.0 / rate_hz, delay_samples=delay,
                                 inner_step=min(scenario.inner_step or 1e-3, 1.0 / rate_hz),
                                 perturbation=perturbation or ArmPerturbation())
@@ -47,9 +59,11 @@ def test_the_supervisor_changes_nothing_on_an_arm_that_is_its_model():
     """The shipped UR5e file on its own model: no measured gain above the band, so no event
     and the run of the law alone, to the bit. (On ANAT-3 the paper's eq. (31) disturbance
     has a term at half the sample rate, which the supervisor does see.)"""
-    scenario, settings = offline_run(arm_file('ur5e'), duration=3.0)
+    scenario, settings = paper_file('ur5e', duration=3.0)
     plain = simulate(scenario, settings)
-    supervised = simulate(scenario, settings.replace(supervisor='adapt'))
+    # (no soft start: that changes M̄ on purpose)
+    supervised = simulate(scenario, settings.replace(supervisor='adapt',
+                                                     supervisor_start_scale=1.0))
     assert supervised.settings['supervisor'] == {'stop': None, 'events': []}
     np.testing.assert_array_equal(supervised.tau, plain.tau)
 
@@ -72,11 +86,13 @@ def test_a_delayed_plant_applies_each_command_d_samples_late():
 @pytest.mark.parametrize('arm', ['ur5e', 'panda'])
 def test_the_shipped_files_track_one_sample_late_with_the_aligned_tde(arm):
     """The issue's targets, one sample of actuation delay: RMS after 5 s ≤ 2e-3 rad on every
-    joint at 100 Hz, ≤ 1e-5 at 1 kHz, with the TDE taking the torque that acted and the
-    prediction; the paper's τ_{k−1} misses both."""
+    joint at 100 Hz, ≤ 1e-5 at 1 kHz, with the files as shipped (the TDE taking the torque
+    that acted, the prediction, the delay estimated, the supervisor); the paper's τ_{k−1}
+    misses both."""
     for rate_hz, limit in ((100.0, 2e-3), (1000.0, 1e-5)):
-        aligned = arm_run(arm, rate_hz, 1, command_delay_samples=1, **ALIGNED)
-        assert worst_rms(aligned) <= limit, (rate_hz, worst_rms(aligned))
+        shipped = arm_run(arm, rate_hz, 1, shipped=True)
+        assert worst_rms(shipped) <= limit, (rate_hz, worst_rms(shipped))
+        assert shipped.settings['supervisor']['stop'] is None
         paper = arm_run(arm, rate_hz, 1)
         assert worst_rms(paper) > limit, (rate_hz, worst_rms(paper))
 
@@ -87,7 +103,7 @@ def test_the_supervisor_settles_a_wrist_whose_mbar_is_six_times_too_large(delay)
     1.8, above the band (× 3 stays inside it): without the supervisor the arm oscillates;
     with it, the gain is measured and M̄ lowered within 0.5 s, and the arm tracks, with and
     without a sample of actuation delay."""
-    scenario, settings = offline_run(arm_file('ur5e'), duration=6.0)
+    scenario, settings = paper_file('ur5e', duration=6.0)
     scenario = scenario.replace(delay_samples=delay)
     if delay:
         settings = settings.replace(command_delay_samples=delay, **ALIGNED)
@@ -107,7 +123,7 @@ def test_the_supervisor_settles_a_wrist_whose_mbar_is_six_times_too_large(delay)
 def test_the_supervisor_stops_when_its_floor_is_not_enough():
     """With its floor at the configured M̄ (min scale 1) it can lower nothing: the run ends
     with its reason, as the controller stops."""
-    scenario, settings = offline_run(arm_file('ur5e'), duration=3.0)
+    scenario, settings = paper_file('ur5e', duration=3.0)
     m_bar = np.array(settings.m_bar, dtype=float)
     m_bar[5] *= 6.0
     trace = simulate(scenario, settings.replace(m_bar=m_bar.tolist(), supervisor='adapt',
@@ -119,7 +135,7 @@ def test_the_supervisor_stops_when_its_floor_is_not_enough():
 def test_mbar_from_the_model_follows_the_pose_and_needs_the_model():
     """m_bar_source model: M̄ = s · diag(M(q)) of the model file at every sample (the arm's
     own model here: its TDE gains are then s on the diagonal)."""
-    scenario, settings = offline_run(arm_file('panda'), duration=6.0)
+    scenario, settings = paper_file('panda', duration=6.0)
     trace = simulate(scenario, settings.replace(m_bar_source='model', m_bar_model_scale=0.4))
     assert worst_rms(trace) <= 2e-3
     from anat_control.laws import make_law
@@ -151,7 +167,7 @@ def test_perturbed_arms_change_what_they_say():
 def test_a_torque_held_at_its_limit_stops_the_arm_after_pinned_stop_s():
     """Limits far below the arm's gravity: halving M̄ cannot free the torque, so after
     supervisor_pinned_stop_s in a row the supervisor stops (the offline run ends there)."""
-    scenario, settings = offline_run(arm_file('ur5e'))
+    scenario, settings = paper_file('ur5e')
     settings = settings.replace(supervisor='adapt', effort_limits=[5.0] * 6,
                                 supervisor_pinned_s=0.05, supervisor_pinned_stop_s=0.3)
     trace = simulate(scenario.replace(duration=2.0), settings)
@@ -165,3 +181,12 @@ def test_a_torque_held_at_its_limit_stops_the_arm_after_pinned_stop_s():
     # judged on the command sent at the previous sample: stopped one period after 0.3 s
     assert trace.t[-1] - first == pytest.approx(0.3 + scenario.control_period, abs=1e-6)
     assert any('torque at its limit' in event['what'] for event in report['events'])
+
+
+@pytest.mark.parametrize('arm', ['ur5e', 'panda'])
+def test_the_shipped_real_arm_files_carry_the_matrix_defaults(arm):
+    """The options the robustness matrix calls default are the shipped files' own."""
+    from anat_control.tuning.matrix import DEFAULT_OPTIONS
+
+    _, settings = offline_run(arm_file(arm))
+    assert {key: getattr(settings, key) for key in DEFAULT_OPTIONS} == DEFAULT_OPTIONS

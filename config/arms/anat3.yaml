@@ -22,6 +22,7 @@ plant:
     diagnostics_period_s: 1.0  # /diagnostics; 0 = off
     duration_s: 0.0            # stop after this much plant time; 0 = until stopped
     start_on_first_command: true
+    actuation_delay_samples: 0  # lockstep only: commands act this many samples late
     qos_reliability: reliable
     start_subscribers: 1       # publish nothing until joint_states has this many subscribers
     start_clock_subscribers: 0 # lockstep: and until /clock has this many

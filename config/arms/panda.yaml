@@ -21,6 +21,7 @@ plant:
     diagnostics_period_s: 1.0  # /diagnostics; 0 = off
     duration_s: 0.0
     start_on_first_command: true
+    actuation_delay_samples: 0  # lockstep only: commands act this many samples late
     qos_reliability: reliable
     start_subscribers: 1
     start_clock_subscribers: 0
@@ -50,6 +51,21 @@ anat_controller:
     # still at zero error: half the bound 17/s that the sampled loop takes with this
     # M̄ at 100 Hz (docs/hold.md, laws.ntsosm.terminal_gain_bound).
     terminal_gain_limit: 8.0
+    # On an arm that is not this model, with a driver that is late (docs/mismatch.md): the
+    # TDE takes the effort the driver reports (the torque that acted, not the one sent), the
+    # law answers the state carried one sample ahead, the delay is estimated from that
+    # effort (0 on the package's plant), and the supervisor lowers a joint's M̄ where the
+    # loop leaves its band (the soft start from 1 % of M̄ at 1 kHz; none at 100 Hz). A driver
+    # that reports no effort or not the torque it applied: tde_torque delayed, with
+    # command_delay_samples its delay (docs/mismatch.md §2). The paper's law: the four
+    # options commanded / 0 / false / none and supervisor off.
+    tde_torque: measured
+    command_delay_samples: 1
+    estimate_delay: true
+    delay_compensation: predict
+    supervisor: adapt
+    supervisor_start_scale: 0.01
+    supervisor_ramp_s: 1.0
     smc_lambda: 5.0
     smc_switching_gain: 2.0
     tdc_kp: 25.0
