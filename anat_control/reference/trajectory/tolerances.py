@@ -1,0 +1,157 @@
+"""What the controller accepts and checks: the settings, a goal's tolerances, angle
+wrapping.
+
+Tolerances (JTC's ``constraints``; 0 = not checked). While a trajectory runs (from its start
+to its last point, and on its first sample in any case), ``|ε_i| = |q_i − q_d,i|`` above
+``path_tolerance[i]`` aborts it. From the last point's time on, the goal succeeds once every
+``|ε_i| ≤ goal_tolerance[i]`` and ``|q̇_i − q̇_d,i| ≤ stopped_velocity_tolerance``; with
+``goal_time > 0`` it is aborted when that has not happened ``goal_time`` seconds after the
+last point's time, and with ``goal_time = 0`` it waits (JTC's meaning). An aborted goal holds
+the measured position (JTC's ``set_hold_position``) and drops a goal still waiting to start.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+INTERPOLATION_METHODS = ('splines', 'none')
+
+
+# --- settings ------------------------------------------------------------------------------
+def _per_joint(name: str, value, n: int, low: float | None = None) -> tuple:
+    array = np.broadcast_to(np.asarray(value, dtype=float), (n,)) if np.ndim(value) == 0 \
+        else np.asarray(value, dtype=float)
+    if array.shape != (n,):
+        raise ValueError(f'{name} must be one number or {n} (one per joint), got {value!r}')
+    if np.isnan(array).any():
+        raise ValueError(f'{name} must not be NaN, got {value!r}')
+    if low is not None and (array < low).any():
+        raise ValueError(f'{name} must be >= {low:g}, got {value!r}')
+    return tuple(float(v) for v in array)
+
+
+@dataclass(frozen=True)
+class TrajectorySettings:
+    """What the controller accepts and checks; names follow JTC's parameters.
+
+    Per-joint values take one number (every joint) or one per joint, in ``joints`` order.
+
+    Attributes
+    ----------
+    joints : the controlled joints.
+    position_min, position_max : joint limits (rad); ``-inf`` / ``inf`` = none.
+    path_tolerance : JTC ``constraints.<joint>.trajectory``: largest |ε| while moving (rad).
+    goal_tolerance : JTC ``constraints.<joint>.goal``: largest |ε| at the end (rad).
+    stopped_velocity_tolerance : largest |q̇ − q̇_d| at the end (rad/s); JTC's default 0.01.
+    goal_time : JTC ``constraints.goal_time``: time after the last point to meet the goal (s).
+    start_tolerance : largest distance of a first point at ``time_from_start`` 0 from the
+        desired position (rad); ``inf`` = any.
+    allow_partial_joints_goal, allow_nonzero_velocity_at_trajectory_end : as JTC's.
+    interpolation_method : ``'splines'`` (JTC's default) or ``'none'``: the desired state
+        is the start's until the first point's time, then each point's as given (steps).
+    cmd_timeout : JTC's: a goal still unfinished this long after its last point (s) is
+        aborted and the arm holds the measured position; 0 = never. Must exceed ``goal_time``
+        when both are set.
+    continuous_joints : the joints that turn without limit (angles that wrap at ±π): a goal
+        takes the short way to each point and errors are wrapped (JTC reads them from the
+        URDF's ``continuous`` joints).
+
+    Tolerances of 0 are not checked.
+    """
+
+    joints: tuple
+    position_min: object = -math.inf
+    position_max: object = math.inf
+    path_tolerance: object = 0.0
+    goal_tolerance: object = 0.0
+    stopped_velocity_tolerance: float = 0.01
+    goal_time: float = 0.0
+    start_tolerance: object = 0.01
+    allow_partial_joints_goal: bool = False
+    allow_nonzero_velocity_at_trajectory_end: bool = False
+    interpolation_method: str = 'splines'
+    cmd_timeout: float = 0.0
+    continuous_joints: tuple = ()
+
+    def __post_init__(self):
+        joints = tuple(self.joints)
+        if not joints or len(set(joints)) != len(joints) or not all(
+                isinstance(j, str) and j for j in joints):
+            raise ValueError(f'joints must be distinct non-empty names, got {list(joints)!r}')
+        n = len(joints)
+        object.__setattr__(self, 'joints', joints)
+        for name in ('position_min', 'position_max'):
+            object.__setattr__(self, name, _per_joint(name, getattr(self, name), n))
+        for name in ('path_tolerance', 'goal_tolerance', 'start_tolerance'):
+            object.__setattr__(self, name, _per_joint(name, getattr(self, name), n, low=0.0))
+        low, high = np.array(self.position_min), np.array(self.position_max)
+        if (low > high).any():
+            wrong = [joints[i] for i in np.flatnonzero(low > high)]
+            raise ValueError(f'position_min > position_max for joint(s) {wrong}')
+        for name in ('stopped_velocity_tolerance', 'goal_time'):
+            value = float(getattr(self, name))
+            if math.isnan(value) or value < 0:
+                raise ValueError(f'{name} must be >= 0, got {getattr(self, name)!r}')
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, 'allow_partial_joints_goal', bool(self.allow_partial_joints_goal))
+        object.__setattr__(self, 'allow_nonzero_velocity_at_trajectory_end',
+                           bool(self.allow_nonzero_velocity_at_trajectory_end))
+        if self.interpolation_method not in INTERPOLATION_METHODS:
+            raise ValueError(f'interpolation_method must be one of {INTERPOLATION_METHODS}, '
+                             f'got {self.interpolation_method!r}')
+        cmd_timeout = float(self.cmd_timeout)
+        if math.isnan(cmd_timeout) or cmd_timeout < 0:
+            raise ValueError(f'cmd_timeout must be >= 0, got {self.cmd_timeout!r}')
+        if 0 < cmd_timeout <= self.goal_time:
+            raise ValueError(f'cmd_timeout ({cmd_timeout:g} s) must be longer than goal_time '
+                             f'({self.goal_time:g} s), or 0')
+        object.__setattr__(self, 'cmd_timeout', cmd_timeout)
+        continuous = tuple(self.continuous_joints)
+        unknown = [j for j in continuous if j not in joints]
+        if unknown:
+            raise ValueError(f'continuous_joints {unknown} are not among the joints '
+                             f'{list(joints)}')
+        object.__setattr__(self, 'continuous_joints', continuous)
+
+    @property
+    def continuous_mask(self) -> np.ndarray:
+        """True for each continuous joint, in ``joints`` order."""
+        return np.array([j in self.continuous_joints for j in self.joints], dtype=bool)
+
+
+def wrap_angle(angle):
+    """Angles in [-π, π) (the shortest way of a difference of two angles)."""
+    return np.mod(np.asarray(angle, dtype=float) + math.pi, 2 * math.pi) - math.pi
+
+
+def near(q, q_d, continuous: np.ndarray):
+    """``q`` with each continuous joint's angle moved by whole turns to lie within π of
+    ``q_d`` (its other joints as they are): the measured angle in the reference's frame, so
+    that q − q_d is the wrapped error."""
+    q = np.asarray(q, dtype=float)
+    if not continuous.any():
+        return q
+    return np.where(continuous, q_d + wrap_angle(q - q_d), q)
+
+
+@dataclass(frozen=True)
+class _GoalLimits:
+    """A goal's own tolerances in controller order: NaN = the setting's, 0 = not checked;
+    ``goal_time`` None = the setting's."""
+
+    path: np.ndarray
+    goal: np.ndarray
+    stopped: np.ndarray
+    goal_time: float | None
+
+
+def _override(default: np.ndarray, limits: np.ndarray) -> np.ndarray:
+    """A setting with a goal's overrides (NaN = keep) applied."""
+    return np.where(np.isnan(limits), default, limits)
+
+
+def _describe(names, values, limits, what: str, unit: str) -> str:
+    return ', '.join(f'joint {names[i]}: {what} = {values[i]:.4g} {unit} > {limits[i]:.4g} {unit}'
+                     for i in np.argsort(-(values - limits)) if values[i] > limits[i])
