@@ -77,26 +77,21 @@ def compute(trace: Trace, settle_time: float = 5.0, band: float = 1e-2,
         If fewer than two samples lie at or after ``settle_time``.
     """
     t = np.asarray(trace.t, dtype=float) - float(trace.t[0])
-    after = t >= settle_time
-    if np.count_nonzero(after) < 2:
-        raise ValueError(
-            f'trace too short for metrics: it lasts {t[-1]:.3g} s and needs at least two '
-            f'samples at or after settle_time={settle_time:g} s')
-    abs_eps = np.abs(trace.eps)
     tau = np.asarray(trace.tau, dtype=float)
+    tracking = tracking_metrics(t, trace.eps, tau, settle_time)  # checks the window's length
+    after = t >= settle_time
+    abs_eps = np.abs(trace.eps)
     n = trace.n_joints
-    t_after, window = t[after], t[after][-1] - t[after][0]
+    t_after = t[after]
 
     result = {
-        'rms_after': [_float(np.sqrt(_time_mean(abs_eps[after, i] ** 2, t_after)))
-                      for i in range(n)],
-        'max_after': [_float(np.max(abs_eps[after, i])) for i in range(n)],
+        'rms_after': [_float(v) for v in tracking['rms_after']],
+        'max_after': [_float(v) for v in tracking['max_after']],
         'convergence_time_s': [_convergence_time(t, abs_eps[:, i], band) for i in range(n)],
-        'torque_tv_per_s': [_float(np.sum(np.abs(np.diff(tau[after, i]))) / window)
-                            for i in range(n)],
+        'torque_tv_per_s': [_float(v) for v in tracking['torque_tv_per_s']],
         'hf_power_share': [_hf_power_share(t_after, tau[after, i], hf_cutoff_hz)
                            for i in range(n)],
-        'peak_torque': [_float(np.nanmax(np.abs(tau[:, i]))) for i in range(n)],
+        'peak_torque': [_float(v) for v in tracking['peak_torque']],
     }
     result.update(_reaching(t, np.asarray(trace.S, dtype=float), switching_gain))
     result.update({
@@ -114,15 +109,61 @@ def compute(trace: Trace, settle_time: float = 5.0, band: float = 1e-2,
     return result
 
 
+def tracking_metrics(t, eps, tau, settle_time: float = 5.0) -> dict[str, np.ndarray]:
+    """RMS and max of |ε| and the torque's total variation per second over t ≥ settle_time,
+    and the peak |τ| over the whole run: one array per joint each (the definitions of
+    :func:`compute`, which these four of its keys are, and of
+    :class:`anat_control.sim.montecarlo.RunMetrics`).
+
+    Parameters
+    ----------
+    t : array (K,)
+        Sample times (s); the window is ``t − t[0] ≥ settle_time``.
+    eps, tau : arrays (K, n)
+        Tracking error and torque per sample.
+    settle_time : float
+        Start of the window (s from ``t[0]``).
+
+    Returns
+    -------
+    dict
+        ``rms_after``, ``max_after``, ``torque_tv_per_s``, ``peak_torque``: arrays (n,), NaN
+        where a sample is NaN (``peak_torque`` ignores NaN samples).
+
+    Raises
+    ------
+    ValueError
+        If fewer than two samples lie in the window.
+
+    Notes
+    -----
+    The sums run sample after sample (a cumulative sum, not numpy's pairwise sum), the order
+    in which the compiled Monte-Carlo loop accumulates them, so that both give the same bits.
+    The mean square is time-weighted (trapezoid rule), so jittered sampling does not bias it.
+    """
+    t = np.asarray(t, dtype=float)
+    t = t - t[0]
+    after = t >= settle_time
+    if np.count_nonzero(after) < 2:
+        raise ValueError(
+            f'trace too short for metrics: it lasts {t[-1]:.3g} s and needs at least two '
+            f'samples at or after settle_time={settle_time:g} s')
+    eps, tau = np.asarray(eps, dtype=float), np.asarray(tau, dtype=float)
+    t_after = t[after]
+    window = t_after[-1] - t_after[0]
+    e2 = np.abs(eps[after]) ** 2
+    area = np.cumsum(0.5 * (e2[1:] + e2[:-1]) * np.diff(t_after)[:, None], axis=0)[-1]
+    variation = np.cumsum(np.abs(np.diff(tau[after], axis=0)), axis=0)[-1]
+    return {'rms_after': np.sqrt(area / window),
+            'max_after': np.max(np.abs(eps[after]), axis=0),
+            'torque_tv_per_s': variation / window,
+            'peak_torque': np.nanmax(np.abs(tau), axis=0)}
+
+
 def _float(x) -> float | None:
     """A JSON-ready float: NaN and inf become None."""
     x = float(x)
     return x if math.isfinite(x) else None
-
-
-def _time_mean(values: np.ndarray, t: np.ndarray) -> float:
-    """Time-weighted mean (trapezoid rule), so jittered sampling does not bias it."""
-    return np.sum(0.5 * (values[1:] + values[:-1]) * np.diff(t)) / (t[-1] - t[0])
 
 
 def _convergence_time(t: np.ndarray, abs_eps: np.ndarray, band: float) -> float | None:

@@ -13,6 +13,10 @@ from ..arms import load_arm
 from ..arms.disturbance import disturbance
 from .scenario import Scenario
 
+#: Seed offset of a run's jitter generator: the noise generator takes the scenario's seed,
+#: the jitter generator the seed plus this, so the two streams are independent.
+JITTER_SEED_OFFSET = 1_000_003
+
 
 class Plant:
     """An arm (any :class:`~anat_control.arms.base.ArmModel`) under the scenario's
@@ -52,7 +56,7 @@ class Plant:
     def reset(self) -> None:
         self.time_ns = 0
         self.arm.reset(self.scenario.q0, self.scenario.initial_velocities)
-        self._noise = np.random.default_rng(self.scenario.seed)
+        self._noise = noise_generator(self.scenario)
         before = np.zeros(self.n_joints) if self.scenario.initial_effort is None else \
             np.asarray(self.scenario.initial_effort, dtype=float)
         self.applied = self.arm.clamp(before)  # what a driver reports before any command
@@ -117,7 +121,7 @@ class SampleClock:
     def __init__(self, scenario: Scenario):
         self.period_ns = scenario.period_ns
         self.jitter_ns = scenario.jitter_std * 1e9
-        self._rng = np.random.default_rng(scenario.seed + 1_000_003)
+        self._rng = jitter_generator(scenario)
 
     def next_period_ns(self) -> int:
         if self.jitter_ns == 0:
@@ -125,3 +129,39 @@ class SampleClock:
         half = self.period_ns / 2
         deviation = float(np.clip(self._rng.normal(0.0, self.jitter_ns), -half, half))
         return int(round(self.period_ns + deviation))
+
+
+# --- the same draws at once, for the compiled Monte-Carlo loop ----------------------------
+# Plant and SampleClock draw sample by sample; the compiled loop (sim.montecarlo) takes the
+# same numbers drawn at once from the same generators: normal(0, s, n) is 0 + s ·
+# standard_normal(n), whether drawn n at a time or all together (tested bit for bit).
+
+def noise_generator(scenario: Scenario) -> np.random.Generator:
+    """The generator of a run's measurement noise (:meth:`Plant.measure`)."""
+    return np.random.default_rng(scenario.seed)
+
+
+def jitter_generator(scenario: Scenario) -> np.random.Generator:
+    """The generator of a run's sample jitter (:class:`SampleClock`)."""
+    return np.random.default_rng(scenario.seed + JITTER_SEED_OFFSET)
+
+
+def sample_periods(scenario: Scenario) -> np.ndarray:
+    """The ns periods a run's :class:`SampleClock` gives, all ``steps + 1`` of them, drawn at
+    once from the same generator (the same numbers, in the same order)."""
+    samples = scenario.steps + 1
+    period_ns = scenario.period_ns
+    if scenario.jitter_std == 0:
+        return np.full(samples, period_ns, dtype=np.int64)
+    half = period_ns / 2
+    deviation = np.clip(0.0 + scenario.jitter_std * 1e9
+                        * jitter_generator(scenario).standard_normal(samples), -half, half)
+    return np.round(period_ns + deviation).astype(np.int64)
+
+
+def measurement_noise(scenario: Scenario, n: int) -> np.ndarray | None:
+    """The standard normals a run's :class:`Plant` draws, (steps + 1, 2n): per sample n for
+    the positions then n for the velocities; None when the scenario has no noise."""
+    if scenario.noise_q_std == 0 and scenario.noise_dq_std == 0:
+        return None
+    return noise_generator(scenario).standard_normal((scenario.steps + 1, 2 * n))
