@@ -30,8 +30,9 @@ import numba
 import numpy as np
 
 from anat_control.laws import LAWS, LawSettings, make_law
+from anat_control.sim.montecarlo import monte_carlo_set, run_specs
 from anat_control.sim.scenario import get_scenario
-from anat_control.sim.simulate import perturbed_arms, reference_of, simulate, simulate_batch
+from anat_control.sim.simulate import reference_of, simulate
 
 ROOT = Path(__file__).resolve().parent
 DEFAULT_OUT = ROOT / 'results' / 'core.json'
@@ -40,6 +41,7 @@ LAW_JOINTS = (3, 7)
 LAW_TARGET_US = {3: 10.0, 7: 2.0}  # µs per TdeLaw.update, at most, by joints
 SIM_TARGET_SPEED = 50.0       # simulated s per wall s, at least
 BATCH_TARGET_SPEED = 2000.0   # simulated plant-s per wall s, at least
+BATCH_SETTINGS = LawSettings(law='ntsosm')
 
 TABLE = {'columns': (('median', 10), ('p10', 10), ('p90', 10)), 'name_width': 38,
          'unit_width': 15, 'target_width': 10}
@@ -203,24 +205,37 @@ def bench_simulator(cfg: dict) -> dict:
             for name in scenarios}
 
 
+def uncertain_plants(count: int) -> list:
+    """Model uncertainty around ANAT-3: links ×U(0.8, 1.2) in mass and inertia, payload
+    U(0, 0.5) kg, viscous U(0, 0.4) N·m·s/rad and Coulomb U(0, 0.3) N·m friction; exact
+    sensors, no jitter, the nominal rate."""
+    return monte_carlo_set(count, seed=0, ranges={
+        'mass_scale': (0.8, 1.2), 'noise_q_std': None, 'noise_dq_std': None,
+        'jitter_std': None, 'control_period': None})
+
+
+def _batch(scenario, specs) -> None:
+    run_specs(scenario, BATCH_SETTINGS, specs, settle_time_s=0.0)
+
+
 def bench_batch(cfg: dict) -> dict:
-    """Plant-seconds per wall second of simulate_batch, at numba's default thread count and
-    (for comparison, no target) on one thread."""
+    """Plant-seconds per wall second of the Monte-Carlo runs (run_specs, the compiled ANAT-3
+    loop), at numba's default thread count and (for comparison, no target) on one thread."""
     default_threads = numba.get_num_threads()
     thread_counts = sorted({default_threads, 1}, reverse=True)
-    cases = {size: (get_scenario('paper', duration=duration), perturbed_arms(size))
+    cases = {size: (get_scenario('paper', duration=duration), uncertain_plants(size))
              for size, duration in cfg['batch'].items()}
     warm = get_scenario('paper', duration=0.1)
     for threads in thread_counts:
         numba.set_num_threads(threads)
-        simulate_batch(warm, perturbed_arms(8))  # warm-up: compile/load, start the pool
+        _batch(warm, uncertain_plants(8))  # warm-up: compile/load, start the pool
     speeds = {(size, threads): [] for size in cases for threads in thread_counts}
     try:
         for _ in range(cfg['batch_repeats']):
             for size, (scenario, arms) in cases.items():
                 for threads in thread_counts:
                     numba.set_num_threads(threads)
-                    wall = _wall(lambda sc=scenario, a=arms: simulate_batch(sc, a))
+                    wall = _wall(lambda sc=scenario, a=arms: _batch(sc, a))
                     speeds[size, threads].append(size * scenario.duration / wall)
     finally:
         numba.set_num_threads(default_threads)

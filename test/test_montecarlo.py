@@ -1,15 +1,18 @@
 """Monte-Carlo runs: the compiled ANAT-3 loop is the offline simulator, run for run, whatever
 batch a run is in; specs, sets and metrics; MuJoCo arms run by run; divergence is a result."""
+from dataclasses import replace
 import math
 
 import numpy as np
 import pytest
 
 from anat_control.analysis import metrics
+from anat_control.arms import load_arm
 from anat_control.arms.anat3 import ArmParameters, rk4_hold, rk4_hold_unrolled
 from anat_control.configuration import arm_file, offline_run
 from anat_control.laws import LAWS, LawSettings
 from anat_control.laws.tde import MAX_DELAY_SAMPLES
+from anat_control.reference.trajectory import TrajectoryGoal, waypoints_reference
 from anat_control.sim import montecarlo
 from anat_control.sim.montecarlo import (
     CHUNK,
@@ -69,42 +72,64 @@ def _rows(result: RunMetrics, rows) -> RunMetrics:
                       finite=result.finite[rows], settle_time_s=result.settle_time_s)
 
 
-@pytest.mark.parametrize('law', ['ntsosm', 'smc'])
-def test_compiled_loop_matches_the_plant_loop_with_a_delay(law):
-    """A one-sample delay (not a Scenario field) and two registry laws of different state
-    layouts (each law compiles a loop of its own: the others are left out for time): the
-    compiled loop against run_one, the Plant/TdeLaw loop."""
-    assert law in LAWS
-    scenario = get_scenario('paper', duration=2.0)
-    delayed = RunSpec(delay_samples=1, noise_q_std=1e-4, seed=3)
-    settings = LawSettings(law=law, m_bar=0.08)  # stable with a delay (docs/lab.md)
-    specs = [delayed, PERTURBED]
-    compiled = run_specs(scenario, settings, specs, settle_time_s=SETTLE)
-    looped = run_specs(scenario, settings, specs, settle_time_s=SETTLE, method='loop')
-    assert compiled.finite.all() and looped.finite.all()
-    for name in RunMetrics.ARRAYS:
-        np.testing.assert_allclose(getattr(compiled, name), getattr(looped, name),
-                                   rtol=1e-11, err_msg=name)
+def _waypoints_scenario(duration: float):
+    """A waypoint goal (the table kind of the compiled loop's references) on ANAT-3."""
+    start = (0.15, -0.1, 0.1)
+    goal = TrajectoryGoal(('joint2', 'joint3'), [(0.4, [0.3, -0.2], [0.0, 0.0]), (0.9, [0.0, 0.1])])
+    reference = waypoints_reference(goal, load_arm('anat3').joint_names, start, t_start=0.2)
+    return get_scenario('paper', duration=duration, q0=start, reference=reference)
 
 
-@pytest.mark.parametrize('options', [
-    {'tde_torque': 'delayed', 'command_delay_samples': 2},
-    {'tde_torque': 'measured', 'command_delay_samples': 2, 'delay_compensation': 'predict'},
-])
-def test_compiled_loop_matches_the_plant_loop_with_the_delay_options(options):
-    """A two-sample actuation delay with the TDE taking the torque that acted (the command
-    two samples back, or the plant's applied torque as a driver reports it), and the state
-    prediction: the compiled loop against run_one, bit for bit in the metrics."""
-    scenario = get_scenario('paper', duration=2.0)
-    settings = LawSettings(m_bar=0.05, **options)  # in the band with two samples late
-    specs = [RunSpec(delay_samples=2, noise_q_std=1e-4, seed=3),
-             RunSpec.from_dict({**PERTURBED.to_dict(), 'delay_samples': 2})]
-    compiled = run_specs(scenario, settings, specs, settle_time_s=SETTLE)
-    looped = run_specs(scenario, settings, specs, settle_time_s=SETTLE, method='loop')
-    assert compiled.finite.all() and looped.finite.all()
-    for name in RunMetrics.ARRAYS:
-        np.testing.assert_allclose(getattr(compiled, name), getattr(looped, name),
-                                   rtol=1e-11, err_msg=name)
+REFERENCES = {'sinusoid': lambda duration: get_scenario('paper', duration=duration),
+              'quintic': lambda duration: get_scenario('quintic', duration=duration),
+              'waypoints': _waypoints_scenario}
+#: The law's view of an actuation delay d: the paper's τ_{k−1}, the command d samples back,
+#: the measured effort with the state prediction.
+DELAY_OPTIONS = ({}, {'tde_torque': 'delayed'},
+                 {'tde_torque': 'measured', 'delay_compensation': 'predict'})
+HEAVY = replace(PERTURBED, mass_scale=1.15)
+
+
+@pytest.mark.parametrize('reference', sorted(REFERENCES))
+@pytest.mark.parametrize('law', LAWS)
+def test_compiled_loop_is_the_reference_loop_bit_for_bit(law, reference):
+    """The compiled ANAT-3 loop against the reference loop (run_one: sim.simulate.closed_loop
+    and analysis.metrics.tracking_metrics), with np.array_equal on ε, τ and the four metrics:
+    every law, every reference kind, no perturbation and all of them (payload, friction,
+    masses, noise, jitter, another rate), actuation delays of 0 to MAX_DELAY_SAMPLES with
+    each way the law can take a delay. A run that diverges must diverge at the same sample."""
+    scenario = REFERENCES[reference](1.5)
+    cases = [(replace(spec, delay_samples=d),
+              LawSettings(law=law, m_bar=0.05, command_delay_samples=d, **options))
+             for spec in (RunSpec(), HEAVY) for d in range(MAX_DELAY_SAMPLES + 1)
+             for options in DELAY_OPTIONS]
+    finite = []
+    for spec, settings in cases:
+        result, traces = montecarlo._anat3_runs(scenario, settings, [spec], 0.5, record=True)
+        rows, ok, (t, eps, tau) = run_one(scenario, settings, spec, 0.5, record=True)
+        where = f'{spec} {settings.tde_torque} {settings.delay_compensation}'
+        assert bool(result.finite[0]) == ok, where
+        compiled_eps, compiled_tau = traces[0]
+        samples = t.shape[0]
+        assert np.array_equal(compiled_eps[:samples], eps), where
+        assert np.array_equal(compiled_tau[:samples], tau), where
+        assert np.isnan(compiled_eps[samples:]).all(), where  # nothing after a divergence
+        for name, row in zip(RunMetrics.ARRAYS, rows, strict=True):
+            assert np.array_equal(getattr(result, name)[0], row), (where, name)
+        finite.append(ok)
+    assert any(finite)  # the comparison is not between divergent runs only
+
+
+def test_a_set_of_perturbed_plants_stays_stable():
+    """Model uncertainty around ANAT-3 (links ±20 % heavier or lighter, payload, friction;
+    exact sensors, no jitter): the paper's law tracks on every plant."""
+    scenario = get_scenario('paper', duration=8.0)
+    specs = monte_carlo_set(16, seed=2, ranges={
+        'mass_scale': (0.8, 1.2), 'noise_q_std': None, 'noise_dq_std': None,
+        'jitter_std': None, 'control_period': None})
+    assert len({spec.mass_scale for spec in specs}) == 16
+    result = run_specs(scenario, LawSettings(), specs, settle_time_s=5.0)
+    assert result.finite.all() and result.rms_after.max() < 5e-3
 
 
 def test_a_divergent_run_is_a_result_not_an_exception():
@@ -146,6 +171,11 @@ def test_monte_carlo_set_is_seeded_and_takes_ranges():
         assert 0 <= spec.payload_mass <= 0.5 and 0 <= spec.jitter_std <= 5e-4
         assert 0.008 - 1e-12 <= spec.control_period <= 0.0125 + 1e-12
         assert spec.delay_samples == 0 and isinstance(spec.viscous_friction, float)
+        assert spec.mass_scale == 1.0  # not drawn unless asked for
+    heavier = monte_carlo_set(20, seed=5, ranges={'mass_scale': (1.0, 1.5)})
+    assert all(1.0 <= s.mass_scale <= 1.5 for s in heavier)
+    # drawn after the other fields: a set asks for it without changing them
+    assert [replace(s, mass_scale=1.0) for s in heavier] == first
     wide = monte_carlo_set(50, seed=5, ranges={'payload_mass': (2.0, 3.0), 'jitter_std': None,
                                                'delay_samples': (0, 1),
                                                'control_period': None}, n_joints=7)
@@ -176,6 +206,11 @@ def test_spec_checks_and_how_it_adds_to_the_scenario():
     with pytest.raises(ValueError, match='3 joints'):
         scenario_of(robust, RunSpec(coulomb_friction=(0.1, 0.1)))
     assert RunSpec.from_dict(PERTURBED.to_dict()) == PERTURBED
+    with pytest.raises(ValueError, match='mass_scale'):
+        RunSpec(mass_scale=0.0)
+    heavy = scenario_of(robust, RunSpec(mass_scale=1.5, payload_mass=0.25))
+    assert heavy.perturbation.mass_scale == 1.5 and heavy.perturbation.payload_mass == 0.75
+    assert load_arm('anat3', heavy.perturbation).params.link_masses == (3.0, 2.25, 1.5)
 
 
 def test_metrics_round_trip_and_concatenate():

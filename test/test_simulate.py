@@ -1,14 +1,14 @@
-"""The offline closed loop: the paper's claims on ANAT-3, reproducibility, batch, CLI."""
+"""The offline closed loop: the paper's claims on ANAT-3, reproducibility, CLI (the
+Monte-Carlo runs, many plants at once: test_montecarlo)."""
 import json
 
 import numpy as np
 import pytest
 
 from anat_control.analysis import metrics
-from anat_control.arms.anat3 import ArmParameters
 from anat_control.laws import LawSettings
 from anat_control.sim.scenario import get_scenario
-from anat_control.sim.simulate import perturbed_arms, simulate, simulate_batch
+from anat_control.sim.simulate import simulate
 from anat_control.tools.simulate import main
 
 
@@ -48,23 +48,6 @@ def test_robust_scenario_is_reproducible_and_tracks():
     assert max(metrics.compute(first)['rms_after']) < 2e-3
     other = simulate(scenario.replace(seed=5))
     assert not np.array_equal(first.q, other.q)
-
-
-def test_batch_of_one_nominal_plant_equals_the_single_run():
-    scenario = get_scenario('paper', duration=2.0)
-    arm = ArmParameters()
-    batch = simulate_batch(scenario, [arm, arm])
-    single = simulate(scenario)
-    np.testing.assert_array_equal(batch.eps[:, 0], single.eps)
-    np.testing.assert_array_equal(batch.tau[:, 1], single.tau)
-
-
-def test_monte_carlo_batch_stays_stable():
-    scenario = get_scenario('paper', duration=8.0)
-    batch = simulate_batch(scenario, perturbed_arms(16, seed=2))
-    late = batch.t >= 5.0
-    rms = np.sqrt(np.mean(batch.eps[late] ** 2, axis=0))
-    assert np.all(np.isfinite(rms)) and rms.max() < 5e-3
 
 
 def test_command_line_writes_metrics_and_figures(tmp_path, capsys):

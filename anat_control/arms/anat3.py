@@ -215,13 +215,6 @@ def rk4_hold(coef, q, dq, tau, t0, duration, max_step, disturbance_scale):
                                  + k[3, 3 + i])
 
 
-@numba.njit(cache=True, parallel=True)
-def rk4_hold_batch(coefs, q, dq, tau, t0, duration, max_step, disturbance_scale):
-    """:func:`rk4_hold` for B plants at once: coefs (B, 17), q, dq, tau (B, 3), in place."""
-    for b in numba.prange(q.shape[0]):
-        rk4_hold(coefs[b], q[b], dq[b], tau[b], t0, duration, max_step, disturbance_scale)
-
-
 #: |x| from which tanh(x) is ±1 exactly in double precision (1 − tanh(22) ≈ 1.6e-19, far below
 #: half an ulp of 1; glibc's tanh returns ±1 from there on without computing).
 _TANH_SATURATED = 22.0

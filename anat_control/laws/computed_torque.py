@@ -24,10 +24,11 @@ noise): those are what a nominal model does not know. Its error is one number e
 e = 0 is the exact nominal model; e = 0.1 overestimates every mass and inertia by 10 %.
 
 **Offline only.** The law needs the arm model in the loop, which the controller node does not
-have: it is not a registry law (no ``law: ct``) and runs only in the robustness lab's own
-closed loop (:func:`anat_control.tuning.robustness.simulate_computed_torque`). Its interface is
-that of :class:`~anat_control.laws.TdeLaw` as :func:`anat_control.sim.simulate.simulate` uses it
-(``update``, ``signals``, ``reset``); it keeps no state but the last sample time.
+have: it is not a registry law (no ``law: ct``) and runs only offline, in the closed loop of
+:func:`anat_control.sim.simulate.simulate` (:func:`anat_control.tuning.robustness.
+simulate_computed_torque`). Its interface is that of :class:`~anat_control.laws.TdeLaw` as
+that loop uses it (``update``, ``signals``, ``reset``); it keeps no state but the last sample
+time.
 """
 from __future__ import annotations
 
@@ -175,8 +176,9 @@ class ComputedTorqueLaw:
         self._t_prev = None
         self.samples = 0
 
-    def update(self, t, q, dq, q_d, dq_d, ddq_d) -> np.ndarray:
-        """Torque for the sample at time t (s), shape (n,).
+    def update(self, t, q, dq, q_d, dq_d, ddq_d, effort=None) -> np.ndarray:
+        """Torque for the sample at time t (s), shape (n,); ``effort`` (the torque a driver
+        reports, which a TDE law takes) is not used: the model gives the torque.
 
         Raises
         ------

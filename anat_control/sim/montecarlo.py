@@ -1,33 +1,17 @@
 """Monte-Carlo runs: one law on many perturbed plants, each run seeded on its own.
 
-A :class:`RunSpec` is one perturbed closed-loop run of a :class:`~anat_control.sim.scenario.
-Scenario`: a payload, friction, sensor noise, sample jitter, another control rate, an
-actuation delay of whole samples, and the seed of its noise and jitter.
-:func:`monte_carlo_set` draws a seeded set of them; :func:`run_specs` runs a set under one
-law and returns its :class:`RunMetrics`.
+A :class:`RunSpec` is one perturbed closed-loop run of a scenario (payload, friction, link
+masses, sensor noise, sample jitter, another rate, an actuation delay, a seed);
+:func:`scenario_of` applies it to the scenario, :func:`monte_carlo_set` draws a seeded set of
+them, :func:`run_specs` runs a set under one law and returns its :class:`RunMetrics`. A run
+that diverges is a result (``finite`` False, its metrics inf), never an exception.
 
-How a spec changes its scenario (:func:`scenario_of`): payload and friction are *added* to
-the scenario's perturbation (an extra load, extra friction), noise and jitter add in variance
-(``std = sqrt(std_scenario² + std_spec²)``: independent sources), the spec's seed replaces the
-scenario's, and ``control_period`` (if given) replaces the scenario's rate. A ``RunSpec()`` on
-a scenario is the scenario itself, run with seed 0.
-
-The arithmetic is the offline simulator's, sample for sample:
-
-* ANAT-3 runs go through one compiled loop (:func:`_make_loop`): the reference, the law's
-  own registry kernel (``step_row`` of the law module, the kernel that ``TdeLaw.update`` and
-  the controller node call) and the plant's RK4 (:func:`anat_control.arms.anat3.rk4_hold`),
-  run after run. Noise and jitter are drawn in numpy from the same seeded generators, in the
-  same order, as :class:`~anat_control.sim.plant.Plant` and
-  :class:`~anat_control.sim.plant.SampleClock` draw them, so a run without delay gives the very
-  trace :func:`~anat_control.sim.simulate.simulate` gives for ``scenario_of(scenario, spec)``
-  (tested with ``np.array_equal``), and a run's result depends on its spec alone, not on the
-  batch or the worker it ran in.
-* Any other arm (MuJoCo models) runs run by run through :class:`~anat_control.sim.plant.Plant`
-  and :class:`~anat_control.laws.TdeLaw`, the loop of ``simulate``.
-
-A run that diverges (the law refuses a sample: a non-finite state or torque; the plant's state
-is not finite) is a result: ``finite`` False and its metrics inf, never an exception.
+ANAT-3 runs go through one compiled loop (:func:`_make_loop`: the reference, the law's
+registry kernel, :func:`anat_control.arms.anat3.rk4_hold_unrolled`, the metrics), the fast
+path; it gives bit for bit the ε, τ and metrics of the reference loop,
+:func:`~anat_control.sim.simulate.closed_loop` measured by
+:func:`~anat_control.analysis.metrics.tracking_metrics` (:func:`run_one`, which runs every
+other arm and setting). How, and what the tests hold it to: docs/lab.md.
 """
 from __future__ import annotations
 
@@ -39,18 +23,17 @@ import types
 import numba
 import numpy as np
 
+from ..analysis.metrics import tracking_metrics
 from ..arms import anat3, disturbance
 from ..arms.anat3 import MAX_STEP, Anat3Arm, rk4_hold_unrolled
-from ..arms.base import ArmPerturbation, per_joint_array
-from ..laws import LawError, LawSettings, get_law, tde
+from ..arms.base import per_joint_array
+from ..laws import LawSettings, get_law, tde
 from ..laws.tde import MAX_DELAY_SAMPLES
 from ..reference import QuinticMove, Sinusoid
-from .plant import Plant, SampleClock
+from .plant import measurement_noise, sample_periods
 from .scenario import Scenario
-from .simulate import reference_of, scenario_law, supervisor_stop
+from .simulate import ClosedLoop, closed_loop, reference_of, scenario_law
 
-#: Seed offset of a run's jitter generator (as SampleClock uses it).
-JITTER_SEED_OFFSET = 1_000_003
 #: ANAT-3 runs per call of the compiled loop: bounds the memory of the pre-drawn noise.
 CHUNK = 64
 
@@ -73,6 +56,8 @@ class RunSpec:
         before). Whether the law knows is its own setting (``tde_torque``,
         ``command_delay_samples``).
     seed : seeds the run's noise and jitter (as Scenario.seed).
+    mass_scale : multiplies the mass and inertia of every link (on the scenario's
+        ``mass_scale``): model uncertainty the controller does not know of.
     """
 
     payload_mass: float = 0.0
@@ -84,6 +69,7 @@ class RunSpec:
     control_period: float | None = None
     delay_samples: int = 0
     seed: int = 0
+    mass_scale: float = 1.0
 
     def __post_init__(self):
         for name in ('payload_mass', 'noise_q_std', 'noise_dq_std', 'jitter_std'):
@@ -91,6 +77,11 @@ class RunSpec:
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ValueError(f'RunSpec.{name} must be a finite number >= 0, got {value!r}')
             object.__setattr__(self, name, float(value))
+        if not (isinstance(self.mass_scale, (int, float)) and math.isfinite(self.mass_scale)
+                and self.mass_scale > 0):
+            raise ValueError(f'RunSpec.mass_scale must be a finite number > 0, '
+                             f'got {self.mass_scale!r}')
+        object.__setattr__(self, 'mass_scale', float(self.mass_scale))
         for name in ('viscous_friction', 'coulomb_friction'):
             value = getattr(self, name)
             array = np.asarray(value, dtype=float)
@@ -139,6 +130,7 @@ DEFAULT_RANGES = {
     'jitter_std': (0.0, 5e-4),           # s
     'control_period': (0.8, 1.25),       # × the nominal period (80 % to 125 % of the rate)
     'delay_samples': (0, 0),             # off: (0, 1) delays half the runs (docs/lab.md)
+    'mass_scale': None,                  # off (1): (0.8, 1.2) is ±20 % model uncertainty
 }
 
 
@@ -222,12 +214,15 @@ def monte_carlo_set(count: int, seed: int = 0, ranges: dict | None = None, *,
             raise ValueError(f'the delay_samples range must lie in [0, {MAX_DELAY_SAMPLES}]')
         delays = rng.integers(low, high + 1, size=count)
     seeds = rng.integers(0, 2**31 - 1, size=count)
+    # drawn last, and only when asked for: the sets drawn without it stay as they were
+    masses = np.ones(count) if chosen['mass_scale'] is None else uniform('mass_scale')
 
     def friction(row):
         return float(row[0]) if n_joints is None else tuple(float(v) for v in row)
 
     return [RunSpec(payload_mass=float(payload[i]), viscous_friction=friction(viscous[i]),
-                    coulomb_friction=friction(coulomb[i]), noise_q_std=float(noise_q[i]),
+                    coulomb_friction=friction(coulomb[i]), mass_scale=float(masses[i]),
+                    noise_q_std=float(noise_q[i]),
                     noise_dq_std=float(noise_dq[i]), jitter_std=float(jitter[i]),
                     control_period=periods[i], delay_samples=int(delays[i]),
                     seed=int(seeds[i]))
@@ -238,7 +233,7 @@ def monte_carlo_set(count: int, seed: int = 0, ranges: dict | None = None, *,
 class RunMetrics:
     """Metrics of a set of runs, arrays (runs, n_joints) unless said.
 
-    The definitions are those of :func:`anat_control.analysis.metrics.compute` (ε from the
+    The definitions are :func:`anat_control.analysis.metrics.tracking_metrics`' (ε from the
     positions as measured, the window t ≥ settle_time_s from the first sample, RMS by the
     trapezoid rule over time); a run that diverged has ``finite`` False and inf everywhere.
 
@@ -317,13 +312,14 @@ def scenario_of(scenario: Scenario, spec: RunSpec) -> Scenario:
     for name, value in (('viscous_friction', viscous), ('coulomb_friction', coulomb)):
         if isinstance(value, tuple) and len(value) != n:
             raise ValueError(f'RunSpec.{name} has {len(value)} values, the arm {n} joints')
-    perturbation = ArmPerturbation(
-        payload_mass=base.payload_mass + spec.payload_mass,
-        viscous_friction=_added('viscous_friction', base.viscous_friction, viscous, n),
-        coulomb_friction=_added('coulomb_friction', base.coulomb_friction, coulomb, n))
-    if spec.payload_mass == 0 and not np.any(np.asarray(viscous)) \
-            and not np.any(np.asarray(coulomb)):
-        perturbation = base  # nothing added: the scenario's own, as it was written
+    perturbation = base  # nothing added: the scenario's own, as it was written
+    if spec.payload_mass != 0 or np.any(np.asarray(viscous)) or np.any(np.asarray(coulomb)):
+        perturbation = replace(  # the scenario's armature and link scales kept
+            base, payload_mass=base.payload_mass + spec.payload_mass,
+            viscous_friction=_added('viscous_friction', base.viscous_friction, viscous, n),
+            coulomb_friction=_added('coulomb_friction', base.coulomb_friction, coulomb, n))
+    if spec.mass_scale != 1:
+        perturbation = replace(perturbation, mass_scale=base.mass_scale * spec.mass_scale)
 
     def combined(a, b):
         return a if b == 0 else (b if a == 0 else math.hypot(a, b))
@@ -401,7 +397,7 @@ def _make_loop(_stamp):
         n = 3
         runs = coefs.shape[0]
         record = record_eps.shape[0] > 0
-        for r in range(runs):
+        for r in numba.prange(runs):  # runs are independent: each its own arrays and rows
             coef = coefs[r]
             q = q0.copy()
             dq = dq0.copy()
@@ -417,7 +413,7 @@ def _make_loop(_stamp):
             clock = np.zeros(5)
             out = np.full((n_out, n), np.nan)
             status = np.zeros(1, dtype=np.int64)
-            ref_table = ref_tables[r if ref_tables.shape[0] > 1 else 0]
+            ref_table = ref_tables[min(np.int64(r), ref_tables.shape[0] - 1)]  # one, or one per run
             std_q, std_dq = noise_std[r, 0], noise_std[r, 1]
             noisy = std_q != 0.0 or std_dq != 0.0
             time_ns = 0
@@ -527,7 +523,7 @@ def _kernel(law_name: str):
         function = types.FunctionType(template.__code__, namespace, template.__name__,
                                       template.__defaults__, template.__closure__)
         function.__qualname__ = template.__qualname__
-        kernel = _KERNELS[law_name] = numba.njit(cache=True)(function)
+        kernel = _KERNELS[law_name] = numba.njit(cache=True, parallel=True)(function)
     return kernel
 
 
@@ -549,28 +545,6 @@ def _reference_arrays(reference, n: int) -> tuple[int, np.ndarray]:
         params[2, 0], params[2, 1] = reference.duration, reference.t_start
         return REFERENCE_QUINTIC, params
     return REFERENCE_TABLE, params
-
-
-def sample_periods(scenario: Scenario) -> np.ndarray:
-    """The ns periods a run's :class:`SampleClock` gives, all ``steps + 1`` of them, drawn at
-    once from the same generator (the same numbers, in the same order)."""
-    samples = scenario.steps + 1
-    period_ns = scenario.period_ns
-    if scenario.jitter_std == 0:
-        return np.full(samples, period_ns, dtype=np.int64)
-    rng = np.random.default_rng(scenario.seed + JITTER_SEED_OFFSET)
-    half = period_ns / 2
-    deviation = np.clip(0.0 + scenario.jitter_std * 1e9 * rng.standard_normal(samples),
-                        -half, half)
-    return np.round(period_ns + deviation).astype(np.int64)
-
-
-def measurement_noise(scenario: Scenario, n: int) -> np.ndarray | None:
-    """The standard normals a run's :class:`Plant` draws, (steps + 1, 2n): per sample n for
-    the positions then n for the velocities; None when the scenario has no noise."""
-    if scenario.noise_q_std == 0 and scenario.noise_dq_std == 0:
-        return None
-    return np.random.default_rng(scenario.seed).standard_normal((scenario.steps + 1, 2 * n))
 
 
 def _anat3_runs(scenario: Scenario, settings: LawSettings, specs: Sequence[RunSpec],
@@ -648,60 +622,37 @@ def _anat3_runs(scenario: Scenario, settings: LawSettings, specs: Sequence[RunSp
     return (result, traces) if record else result
 
 
-def _metric_rows(t: np.ndarray, eps: np.ndarray, tau: np.ndarray, settle_time_s: float):
-    """The four metrics of one run from its samples (analysis.metrics.compute's formulas)."""
-    after = t >= settle_time_s
-    t_after = t[after]
-    window = t_after[-1] - t_after[0]
-    e2 = np.abs(eps[after]) ** 2
-    rms = np.sqrt(np.sum(0.5 * (e2[1:] + e2[:-1]) * np.diff(t_after)[:, None], axis=0)
-                  / window)
-    return (rms, np.max(np.abs(eps[after]), axis=0),
-            np.sum(np.abs(np.diff(tau[after], axis=0)), axis=0) / window,
-            np.max(np.abs(tau), axis=0))
+#: The keys of analysis.metrics.tracking_metrics, in the order of RunMetrics.ARRAYS.
+TRACKING_KEYS = ('rms_after', 'max_after', 'torque_tv_per_s', 'peak_torque')
+
+
+def loop_metrics(run: ClosedLoop, settle_time_s: float, record: bool = False):
+    """The metrics rows (in :attr:`RunMetrics.ARRAYS` order) and the finite flag of a run of
+    :func:`~anat_control.sim.simulate.closed_loop` (with ``record`` also (t, ε, τ)). A run
+    that ended early (a sample refused; a supervisor's stop, where the controller would stop:
+    not a pass) or whose metrics are not finite has finite False and inf rows."""
+    n = run.rows['tau'].shape[1]
+    finite = run.end is None
+    if finite:
+        try:
+            values = tracking_metrics(run.t, run.eps, run.rows['tau'], settle_time_s)
+        except ValueError:  # fewer than two samples in the window
+            values = dict.fromkeys(TRACKING_KEYS, np.full(n, math.nan))
+        rows = tuple(values[key] for key in TRACKING_KEYS)
+        finite = all(np.all(np.isfinite(row)) for row in rows)
+    if not finite:
+        rows = tuple(np.full(n, math.inf) for _ in RunMetrics.ARRAYS)
+    return (rows, finite, (run.t, run.eps, run.rows['tau'])) if record else (rows, finite)
 
 
 def run_one(scenario: Scenario, settings: LawSettings, spec: RunSpec,
             settle_time_s: float = 5.0, record: bool = False):
-    """One spec on any arm through :class:`Plant`, :class:`SampleClock` and :class:`TdeLaw`
-    (the loop of ``simulate``): the metrics row of each kind, the finite
-    flag, and with ``record`` (t, ε, τ)."""
+    """One spec on any arm through :func:`~anat_control.sim.simulate.closed_loop`, the loop of
+    ``simulate`` (the reference the compiled loop is tested against): the metrics row of
+    each kind, the finite flag, and with ``record`` (t, ε, τ) of the samples that ran."""
     sc = scenario_of(scenario, spec)
-    plant = Plant(sc)
-    clock = SampleClock(sc)
-    n = plant.n_joints
-    law = scenario_law(sc, settings, n)
-    reference = reference_of(sc)
-    samples = sc.steps + 1
-    t = np.empty(samples)
-    eps = np.empty((samples, n))
-    torque = np.empty((samples, n))
-    finite = True
-    for k in range(samples):
-        t[k] = plant.time
-        q, dq = plant.measure()
-        q_d, dq_d, ddq_d, _ = reference.evaluate(t[k])
-        try:
-            tau = law.update(t[k], q, dq, q_d, dq_d, ddq_d, effort=plant.applied)
-        except LawError:
-            finite = False
-            break
-        eps[k] = q - q_d
-        torque[k] = tau
-        if supervisor_stop(law):  # the controller would stop here: not a pass
-            finite = False
-            break
-        try:
-            plant.advance(tau, clock.next_period_ns())  # the plant applies the delay
-        except (ValueError, FloatingPointError):  # a state or torque that is not finite
-            finite = False
-            break
-    if finite:
-        rows = _metric_rows(t, eps, torque, settle_time_s)
-        finite = all(np.all(np.isfinite(row)) for row in rows)
-    if not finite:
-        rows = tuple(np.full(n, math.inf) for _ in RunMetrics.ARRAYS)
-    return (rows, finite, (t, eps, torque)) if record else (rows, finite)
+    run = closed_loop(sc, lambda n: scenario_law(sc, settings, n), diverge=True)
+    return loop_metrics(run, settle_time_s, record)
 
 
 def compiled_runs(settings: LawSettings) -> bool:

@@ -52,15 +52,20 @@ def chunks(items: Sequence, size: int) -> list[list]:
 
 def warm_worker(laws: Sequence[str] | None = None) -> float:
     """Import the simulator and load the compiled kernels of ``laws`` (default: the default
-    law) from numba's cache (compiling them if the cache has none); the seconds it took.
+    law) from numba's cache (compiling them if the cache has none), numba on one thread; the
+    seconds it took.
 
     Run on every worker when a cluster starts, so that the first task does not pay for it.
     """
     started = time.perf_counter()
+    import numba
+
     from ..arms import anat3
     from ..laws import LAWS
     from ..sim import montecarlo
 
+    # a worker is one process on one core: the compiled loop's threads would oversubscribe it
+    numba.set_num_threads(1)
     anat3.warm_up()
     montecarlo.warm_up(list(laws) if laws else [LAWS[0]])
     return time.perf_counter() - started

@@ -25,7 +25,8 @@ The laws (:data:`LAB_LAWS`): NTSOSM-TDE, SMC-TDE, TDC, STA-TDE (registry laws, w
 own settings: ``config/arms/<arm>.yaml`` or, for ANAT-3, the paper's) and computed torque with
 the nominal model and a stated model error (:mod:`anat_control.laws.computed_torque`, default
 +10 % on every mass and inertia), which runs in this module's own closed loop
-(:func:`simulate_computed_torque`, the loop of :func:`anat_control.sim.simulate.simulate`).
+(:func:`simulate_computed_torque`, the loop of :func:`anat_control.sim.simulate.simulate`:
+:func:`~anat_control.sim.simulate.closed_loop`).
 
 The runs go through the Engine (:mod:`anat_control.tuning.engine`) in chunks; the TDE laws'
 chunks through :func:`anat_control.sim.montecarlo.run_specs`. Every cell of a map has its
@@ -42,20 +43,18 @@ import time
 
 import numpy as np
 
-from ..analysis import metrics as run_metrics
 from ..analysis.trace import Trace
 from ..arms import SHIPPED_MODELS, model_path
-from ..laws import LawError, LawSettings
+from ..laws import LawSettings
 from ..laws.computed_torque import ComputedTorqueSettings, make_computed_torque
-from ..sim.montecarlo import RunMetrics, RunSpec, run_specs, scenario_of
-from ..sim.plant import Plant, SampleClock
+from ..sim.montecarlo import RunMetrics, RunSpec, loop_metrics, run_specs, scenario_of
 from ..sim.scenario import (
     ROBUST_COULOMB,
     ROBUST_VISCOUS,
     Scenario,
     get_scenario,
 )
-from ..sim.simulate import reference_of
+from ..sim.simulate import closed_loop
 from .engine import SERIAL, Engine, chunks
 
 #: The laws of the lab, in panel order, with their labels.
@@ -135,13 +134,14 @@ BUDGETS = {
 
 def simulate_computed_torque(scenario: Scenario,
                              settings: ComputedTorqueSettings | None = None,
-                             delay_samples: int = 0) -> Trace:
-    """Computed torque on the scenario's plant: the loop of :func:`sim.simulate.simulate`.
+                             delay_samples: int | None = None) -> Trace:
+    """Computed torque on the scenario's plant, through the loop of
+    :func:`sim.simulate.simulate` (:func:`~anat_control.sim.simulate.closed_loop`).
 
     The law's model is the nominal arm of ``scenario.arm`` with the settings' model error;
-    the plant has the scenario's payload, friction, disturbance and sensor noise. With
-    ``delay_samples`` 1 the torque computed at sample k acts from sample k + 1 (zero over the
-    first period), as :func:`anat_control.sim.montecarlo.run_one` delays it.
+    the plant has the scenario's payload, friction, disturbance, sensor noise and actuation
+    delay (``delay_samples``, if given, replaces the scenario's: the torque computed at
+    sample k acts from sample k + d, zero before).
 
     Raises
     ------
@@ -151,63 +151,42 @@ def simulate_computed_torque(scenario: Scenario,
         When a MuJoCo plant's state stops being finite.
     """
     settings = settings or ComputedTorqueSettings()
-    if delay_samples not in (0, 1):
-        raise ValueError(f'delay_samples must be 0 or 1, got {delay_samples!r}')
-    plant = Plant(scenario)
-    clock = SampleClock(scenario)
-    n = plant.n_joints
+    if delay_samples is not None:
+        scenario = scenario.replace(delay_samples=delay_samples)
+    run = closed_loop(scenario, lambda n: _computed_torque_law(scenario, settings, n))
+    return run.trace('ct', {'scenario': scenario.to_dict(), 'gains': settings.to_dict()})
+
+
+def _computed_torque_law(scenario: Scenario, settings: ComputedTorqueSettings, n: int):
     law = make_computed_torque(scenario.arm, settings)
     if law.n_joints != n:
         raise ValueError(f'the model has {law.n_joints} joints, the plant {n}')
-    reference = reference_of(scenario)
-    if reference.n_joints != n:
-        raise ValueError(f'the reference has {reference.n_joints} joints, the arm {n}')
-    samples = scenario.steps + 1
-    rows = {name: np.full((samples, n), math.nan) for name in
-            ('q', 'dq', 'q_d', 'dq_d', 'tau', 'sigma', 'S', 'h_hat')}
-    t = np.empty(samples)
-    held = np.zeros(n)
-    for k in range(samples):
-        t[k] = plant.time
-        q, dq = plant.measure()
-        q_d, dq_d, ddq_d, _ = reference.evaluate(t[k])
-        tau = law.update(t[k], q, dq, q_d, dq_d, ddq_d)
-        for name, value in (('q', q), ('dq', dq), ('q_d', q_d), ('dq_d', dq_d), ('tau', tau),
-                            ('h_hat', law.signals['h_hat'])):
-            rows[name][k] = value
-        applied, held = (held, tau) if delay_samples else (tau, held)
-        plant.advance(applied, clock.next_period_ns())
-    return Trace(t=t, joint_names=list(plant.joint_names), law='ct',
-                 settings={'scenario': scenario.to_dict(), 'gains': settings.to_dict()}, **rows)
+    return law
 
 
 def run_computed_torque(scenario: Scenario, settings: ComputedTorqueSettings | None,
                         specs, settle_time_s: float = SETTLE_TIME_S) -> RunMetrics:
     """:func:`anat_control.sim.montecarlo.run_specs` for computed torque: each spec applied
-    to the scenario as there (:func:`~anat_control.sim.montecarlo.scenario_of`), run by
-    :func:`simulate_computed_torque`, measured by :func:`anat_control.analysis.metrics.compute`
-    (the definitions of ``RunMetrics``); a divergent run has ``finite`` False and inf metrics."""
-    n = len(scenario.q0)
-    rows = {name: [] for name in RunMetrics.ARRAYS}
-    finite = []
+    to the scenario as there (:func:`~anat_control.sim.montecarlo.scenario_of`), run as
+    :func:`simulate_computed_torque` runs it and measured as
+    :func:`~anat_control.sim.montecarlo.run_one` measures a run
+    (:func:`~anat_control.sim.montecarlo.loop_metrics`); a divergent run has ``finite``
+    False and inf metrics."""
+    settings = settings or ComputedTorqueSettings()
+    results = []
     for spec in specs:
         if not isinstance(spec, RunSpec):
             raise TypeError(f'a spec is a {type(spec).__name__}, not a RunSpec')
-        try:
-            trace = simulate_computed_torque(scenario_of(scenario, spec), settings,
-                                             delay_samples=spec.delay_samples)
-            ok = bool(np.all(np.isfinite(trace.q)) and np.all(np.isfinite(trace.tau)))
-        except (LawError, FloatingPointError):
-            ok = False
-        values = run_metrics.compute(trace, settle_time=settle_time_s) if ok else None
-        for name, key in zip(RunMetrics.ARRAYS, ('rms_after', 'max_after', 'torque_tv_per_s',
-                                                 'peak_torque'), strict=True):
-            rows[name].append([math.inf if values is None or v is None else v
-                               for v in (values[key] if values else [None] * n)])
-        finite.append(ok)
-    return RunMetrics(**{name: np.array(value, dtype=float).reshape(len(finite), n)
-                         for name, value in rows.items()},
-                      finite=np.array(finite, dtype=bool), settle_time_s=float(settle_time_s))
+        run = scenario_of(scenario, spec)
+        results.append(loop_metrics(closed_loop(
+            run, lambda n, run=run: _computed_torque_law(run, settings, n), diverge=True),
+            settle_time_s))
+    n = len(scenario.q0)
+    return RunMetrics(**{name: np.array([rows[i] for rows, _ in results],
+                                        dtype=float).reshape(len(results), n)
+                         for i, name in enumerate(RunMetrics.ARRAYS)},
+                      finite=np.array([ok for _, ok in results], dtype=bool),
+                      settle_time_s=float(settle_time_s))
 
 
 def run_chunk(task: dict) -> RunMetrics:
