@@ -8,10 +8,13 @@ from trajectory_helpers import J3, MS, Q0, T0, Z3, S, cubic_goal, held, off, run
 
 from anat_control.reference import Hold
 from anat_control.reference.trajectory import (
+    CAUSE_JOINTS,
     Outcome,
     SplineTrajectory,
     TrajectoryGoal,
+    TrajectoryRefused,
     TrajectorySettings,
+    goal_limits,
 )
 
 
@@ -131,3 +134,21 @@ def test_settings_say_what_is_wrong():
         TrajectorySettings(J3, goal_time=math.nan)
     with pytest.raises(ValueError, match='distinct'):
         TrajectorySettings(('a', 'a'))
+
+
+def test_a_goals_tolerances_override_the_settings_in_controller_order():
+    """control_msgs' meaning: 0 keeps the setting (NaN here), a negative value checks nothing
+    (0 here); goal_time_tolerance 0 keeps the setting (None)."""
+    goal = TrajectoryGoal(J3, [(1.0, Z3)], path_tolerance=[('j3', 0.2), ('j1', 0.0)],
+                          goal_tolerance=[('j2', -1.0, 0.05)], goal_time_tolerance=2.0)
+    limits = goal_limits(goal, TrajectorySettings(J3))
+    np.testing.assert_array_equal(limits.path, [math.nan, math.nan, 0.2])
+    np.testing.assert_array_equal(limits.goal, [math.nan, 0.0, math.nan])
+    np.testing.assert_array_equal(limits.stopped, [math.nan, 0.05, math.nan])
+    assert limits.goal_time == 2.0
+    assert goal_limits(TrajectoryGoal(J3, [(1.0, Z3)]), TrajectorySettings(J3)).goal_time is None
+    unknown = r"path_tolerance names joint\(s\) \['jX'\]"
+    with pytest.raises(TrajectoryRefused, match=unknown) as refused:
+        goal_limits(TrajectoryGoal(J3, [(1.0, Z3)], path_tolerance=[('jX', 0.1)]),
+                    TrajectorySettings(J3))
+    assert refused.value.cause == CAUSE_JOINTS

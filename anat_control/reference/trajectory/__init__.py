@@ -11,8 +11,11 @@ finished.
 The package follows ros2_controllers' split of the same ground (``trajectory.hpp``,
 ``tolerances.hpp``, ``trajectory_operations.hpp``), one module per job:
 
-- :mod:`.goal`: the goal as plain data and the checks of its form (:func:`check_goal`);
-- :mod:`.tolerances`: the controller's settings, a goal's tolerances, angle wrapping;
+- :mod:`.goal`: the goal as plain data and its checks (:func:`check_goal` of its form,
+  :func:`controller_index` of its joints and partial goals, :func:`check_points` against the
+  limits);
+- :mod:`.tolerances`: the controller's settings, a goal's tolerances (:func:`goal_limits`),
+  angle wrapping;
 - :mod:`.spline`: sampling, splines through knots and the points held as given;
 - :mod:`.follower`: the follower's state machine (partial goals, timing, tolerance checks);
 - :mod:`.waypoints`: a waypoint goal as the controller follows it, offline;
@@ -28,28 +31,31 @@ from .files import (
     parse_waypoints_csv,
     parse_waypoints_yaml,
 )
-from .follower import (
-    NONZERO_AT_END,
-    FollowerSample,
-    GoalStatus,
-    Outcome,
-    TrajectoryFollower,
-)
+from .follower import FollowerSample, GoalStatus, Outcome, TrajectoryFollower
 from .goal import (
     CAUSE_GOAL,
     CAUSE_JOINTS,
     CAUSE_OLD_STAMP,
     CAUSE_PATH,
+    NONZERO_AT_END,
     NS_PER_S,
     TrajectoryGoal,
     TrajectoryPoint,
     TrajectoryRefused,
     check_goal,
+    check_points,
+    controller_index,
     goal_to_pose,
     seconds_to_ns,
 )
 from .spline import HeldPoints, SplineTrajectory
-from .tolerances import INTERPOLATION_METHODS, TrajectorySettings, near, wrap_angle
+from .tolerances import (
+    INTERPOLATION_METHODS,
+    TrajectorySettings,
+    goal_limits,
+    near,
+    wrap_angle,
+)
 from .waypoints import FollowedWaypoints, waypoints_reference
 
 __all__ = [
@@ -57,7 +63,8 @@ __all__ = [
     'INTERPOLATION_METHODS', 'NONZERO_AT_END', 'NS_PER_S', 'TIME_COLUMN', 'VELOCITY_SUFFIX',
     'FollowedWaypoints', 'FollowerSample', 'GoalStatus', 'HeldPoints', 'Outcome',
     'SplineTrajectory', 'TrajectoryFollower', 'TrajectoryGoal', 'TrajectoryPoint',
-    'TrajectoryRefused', 'TrajectorySettings', 'check_goal', 'goal_to_pose', 'load_waypoints',
+    'TrajectoryRefused', 'TrajectorySettings', 'check_goal', 'check_points', 'controller_index',
+    'goal_limits', 'goal_to_pose', 'load_waypoints',
     'near', 'parse_waypoints_csv', 'parse_waypoints_yaml', 'seconds_to_ns', 'waypoints_reference',
     'wrap_angle',
 ]

@@ -23,20 +23,25 @@ import numpy as np
 from .. import Hold
 from .goal import (
     CAUSE_GOAL,
-    CAUSE_JOINTS,
     CAUSE_OLD_STAMP,
     CAUSE_PATH,
     NS_PER_S,
     TrajectoryGoal,
     TrajectoryRefused,
     check_goal,
+    check_points,
+    controller_index,
     seconds_to_ns,
 )
 from .spline import HeldPoints, SplineTrajectory
-from .tolerances import TrajectorySettings, _describe, _GoalLimits, _override, near
-
-# JTC calls a final velocity zero up to the float32 epsilon (std::numeric_limits<float>).
-NONZERO_AT_END = float(np.finfo(np.float32).eps)
+from .tolerances import (
+    TrajectorySettings,
+    _describe,
+    _GoalLimits,
+    _override,
+    goal_limits,
+    near,
+)
 
 
 class Outcome(enum.Enum):
@@ -123,7 +128,6 @@ class TrajectoryFollower:
 
     def __init__(self, settings: TrajectorySettings):
         self.configure(settings)
-        self._index = {name: i for i, name in enumerate(settings.joints)}
         self._reference = None
         self._reference_ns = 0       # the reference's t = 0 on the stamp clock
         self._running: _Running | None = None
@@ -143,8 +147,6 @@ class TrajectoryFollower:
             raise ValueError(f'the joints cannot change (they are {list(current.joints)}, got '
                              f'{list(settings.joints)})')
         self.settings = settings
-        self._min = np.array(settings.position_min)
-        self._max = np.array(settings.position_max)
         self._path = np.array(settings.path_tolerance)
         self._goal = np.array(settings.goal_tolerance)
         self._start = np.array(settings.start_tolerance)
@@ -347,36 +349,10 @@ class TrajectoryFollower:
             raise TrajectoryRefused('no joint state received yet: there is no desired state '
                                     'to start from')
         check_goal(goal)
-        settings, names = self.settings, goal.joint_names
-        unknown = [name for name in names if name not in self._index]
-        if unknown:
-            raise TrajectoryRefused(f'joint(s) {unknown} are not controlled by this controller '
-                                    f'(it controls {list(settings.joints)})', CAUSE_JOINTS)
-        missing = [j for j in settings.joints if j not in names]
-        if missing and not settings.allow_partial_joints_goal:
-            raise TrajectoryRefused(f'the trajectory leaves out joint(s) {missing}; partial goals '
-                                    'are not allowed (allow_partial_joints_goal is false)',
-                                    CAUSE_JOINTS)
-        limits = self._goal_limits(goal)
-        index = np.array([self._index[name] for name in names], dtype=np.intp)
-        low, high = self._min[index], self._max[index]
-        for k, point in enumerate(goal.points):
-            p = np.array(point.positions)
-            outside = np.flatnonzero((p < low) | (p > high))
-            if outside.size:
-                i = outside[0]
-                raise TrajectoryRefused(
-                    f'point {k}: position {p[i]:.6g} rad of joint {names[i]} is outside its '
-                    f'limits [{low[i]:.6g}, {high[i]:.6g}] rad')
-        last = goal.points[-1]
-        if not settings.allow_nonzero_velocity_at_trajectory_end:
-            for field_name, values in (('a velocity', last.velocities),
-                                       ('an acceleration', last.accelerations)):
-                for name, value in zip(names, values or (), strict=False):
-                    if abs(value) > NONZERO_AT_END:
-                        raise TrajectoryRefused(
-                            f'the last point gives joint {name} {field_name} of {value:.6g}, '
-                            'not zero (allow_nonzero_velocity_at_trajectory_end is false)')
+        names = goal.joint_names
+        index = controller_index(goal, self.settings)
+        limits = goal_limits(goal, self.settings)
+        check_points(goal, self.settings, index)
         # when: stamp 0 = now; never before a state already answered (no time travel of q_d)
         now_ns = max(now_ns, self._last_ns if self._last_ns is not None else now_ns)
         start_ns = goal.start_time_ns or now_ns
@@ -424,29 +400,6 @@ class TrajectoryFollower:
                 len(kept), len(names)),
             has_acceleration=np.array([p.accelerations is not None for p in points],
                                       dtype=bool))
-
-    def _goal_limits(self, goal: TrajectoryGoal) -> _GoalLimits:
-        """A goal's tolerance overrides in controller order (control_msgs' meaning: 0 keeps
-        the setting, negative = no limit, here 0 = not checked)."""
-        arrays = {}
-        for field_name, entries, columns in (('path_tolerance', goal.path_tolerance, (1,)),
-                                             ('goal_tolerance', goal.goal_tolerance, (1, 2))):
-            unknown = sorted({e[0] for e in entries if e[0] not in self._index})
-            if unknown:
-                raise TrajectoryRefused(f'{field_name} names joint(s) {unknown} this controller '
-                                        f'does not control (it controls {list(self.joints)})',
-                                        CAUSE_JOINTS)
-            for column in columns:
-                values = np.full(self.n_joints, np.nan)
-                for entry in entries:
-                    value = entry[column]
-                    if value != 0:
-                        values[self._index[entry[0]]] = max(value, 0.0)
-                arrays[field_name, column] = values
-        goal_time = goal.goal_time_tolerance
-        return _GoalLimits(arrays['path_tolerance', 1], arrays['goal_tolerance', 1],
-                           arrays['goal_tolerance', 2],
-                           None if goal_time == 0 else max(goal_time, 0.0))
 
     def _activate(self, prepared: _Prepared) -> list:
         """Start a goal from the desired state at its start time; the running one is replaced."""

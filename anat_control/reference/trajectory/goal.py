@@ -31,8 +31,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from .tolerances import TrajectorySettings
 
 NS_PER_S = 1_000_000_000
+# JTC calls a final velocity zero up to the float32 epsilon (std::numeric_limits<float>).
+NONZERO_AT_END = float(np.finfo(np.float32).eps)
 
 
 #: GoalStatus.cause of a goal refused for its joints (FollowJointTrajectory INVALID_JOINTS)
@@ -221,6 +229,61 @@ def check_goal(goal: TrajectoryGoal) -> None:
             # JTC takes efforts only as a feed-forward of an effort interface with PIDs
             raise TrajectoryRefused(f'point {k} gives efforts; this controller computes the '
                                     'torque itself and takes no effort feed-forward')
+
+
+
+def controller_index(goal: TrajectoryGoal, settings: TrajectorySettings) -> np.ndarray:
+    """The controller's index of each of the goal's joints, in the goal's order.
+
+    Raises
+    ------
+    TrajectoryRefused
+        (cause :data:`CAUSE_JOINTS`) for a joint the controller does not control, or a goal
+        that leaves some of its joints out unless ``allow_partial_joints_goal`` (the joints
+        left out then hold, as JTC's ``fill_partial_goal``: the follower does it).
+    """
+    names = goal.joint_names
+    unknown = [name for name in names if name not in settings.joints]
+    if unknown:
+        raise TrajectoryRefused(f'joint(s) {unknown} are not controlled by this controller '
+                                f'(it controls {list(settings.joints)})', CAUSE_JOINTS)
+    missing = [j for j in settings.joints if j not in names]
+    if missing and not settings.allow_partial_joints_goal:
+        raise TrajectoryRefused(f'the trajectory leaves out joint(s) {missing}; partial goals '
+                                'are not allowed (allow_partial_joints_goal is false)',
+                                CAUSE_JOINTS)
+    return np.array([settings.joints.index(name) for name in names], dtype=np.intp)
+
+
+def check_points(goal: TrajectoryGoal, settings: TrajectorySettings,
+                 index: np.ndarray) -> None:
+    """Refuse a point outside the joint limits, or a last point not at rest unless
+    ``allow_nonzero_velocity_at_trajectory_end`` (``index``: :func:`controller_index`).
+
+    Raises
+    ------
+    TrajectoryRefused
+    """
+    names = goal.joint_names
+    low = np.array(settings.position_min)[index]
+    high = np.array(settings.position_max)[index]
+    for k, point in enumerate(goal.points):
+        p = np.array(point.positions)
+        outside = np.flatnonzero((p < low) | (p > high))
+        if outside.size:
+            i = outside[0]
+            raise TrajectoryRefused(
+                f'point {k}: position {p[i]:.6g} rad of joint {names[i]} is outside its '
+                f'limits [{low[i]:.6g}, {high[i]:.6g}] rad')
+    last = goal.points[-1]
+    if not settings.allow_nonzero_velocity_at_trajectory_end:
+        for field_name, values in (('a velocity', last.velocities),
+                                   ('an acceleration', last.accelerations)):
+            for name, value in zip(names, values or (), strict=False):
+                if abs(value) > NONZERO_AT_END:
+                    raise TrajectoryRefused(
+                        f'the last point gives joint {name} {field_name} of {value:.6g}, '
+                        'not zero (allow_nonzero_velocity_at_trajectory_end is false)')
 
 
 # --- the client side -----------------------------------------------------------------------

@@ -16,6 +16,8 @@ import math
 
 import numpy as np
 
+from .goal import CAUSE_JOINTS, TrajectoryGoal, TrajectoryRefused
+
 INTERPOLATION_METHODS = ('splines', 'none')
 
 
@@ -155,3 +157,35 @@ def _override(default: np.ndarray, limits: np.ndarray) -> np.ndarray:
 def _describe(names, values, limits, what: str, unit: str) -> str:
     return ', '.join(f'joint {names[i]}: {what} = {values[i]:.4g} {unit} > {limits[i]:.4g} {unit}'
                      for i in np.argsort(-(values - limits)) if values[i] > limits[i])
+
+
+def goal_limits(goal: TrajectoryGoal, settings: TrajectorySettings) -> _GoalLimits:
+    """A goal's tolerance overrides in controller order (control_msgs' meaning: 0 keeps the
+    setting, negative = no limit, here 0 = not checked).
+
+    Raises
+    ------
+    TrajectoryRefused
+        (cause :data:`CAUSE_JOINTS`) for a tolerance of a joint the controller does not
+        control.
+    """
+    index = {name: i for i, name in enumerate(settings.joints)}
+    arrays = {}
+    for field_name, entries, columns in (('path_tolerance', goal.path_tolerance, (1,)),
+                                         ('goal_tolerance', goal.goal_tolerance, (1, 2))):
+        unknown = sorted({e[0] for e in entries if e[0] not in index})
+        if unknown:
+            raise TrajectoryRefused(f'{field_name} names joint(s) {unknown} this controller '
+                                    f'does not control (it controls {list(settings.joints)})',
+                                    CAUSE_JOINTS)
+        for column in columns:
+            values = np.full(len(index), np.nan)
+            for entry in entries:
+                value = entry[column]
+                if value != 0:
+                    values[index[entry[0]]] = max(value, 0.0)
+            arrays[field_name, column] = values
+    goal_time = goal.goal_time_tolerance
+    return _GoalLimits(arrays['path_tolerance', 1], arrays['goal_tolerance', 1],
+                       arrays['goal_tolerance', 2],
+                       None if goal_time == 0 else max(goal_time, 0.0))
