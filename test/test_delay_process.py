@@ -5,13 +5,15 @@ The controller takes the torque that acted from the effort the plant reports
 (``tde_torque: measured``), predicts the state one sample ahead and runs the supervisor; the
 run must be the offline run of the same settings (lockstep stays exact with a delay), the
 supervisor must lower the wrist's M̄ within 0.5 s and say so in its log, and the arm must
-track.
+track. And M̄ taken from the arm's model file at every state (``m_bar_source: model``): the
+nodes' run is the offline run of the same settings.
 """
 from __future__ import annotations
 
 import numpy as np
 from test_nodes_process import EXACT, START_TIMEOUT_S, probed_lockstep_states
 
+from anat_control.arms import MODELS_DIR
 from anat_control.configuration import arm_file, controller_reference, offline_run
 from anat_control.configuration.files import check_parameter_file
 from anat_control.sim.simulate import simulate
@@ -57,3 +59,29 @@ def test_a_late_plant_and_a_wrong_wrist_mbar_run_as_offline_and_are_settled(node
     after = t >= SETTLE_S
     rms = np.sqrt(np.mean((position[after] - desired[after]) ** 2, axis=0))
     assert np.all(rms <= 2e-3), f'RMS after {SETTLE_S:g} s: {rms}'
+
+
+def test_mbar_from_the_model_file_runs_as_offline(nodes):
+    """m_bar_source model with the controller's model_file (the UR5e's MJCF by its path):
+    M̄(q) = s · diag(M(q)) at every state, the very arithmetic of the offline loop."""
+    params = arm_file('ur5e')
+    values = check_parameter_file(params)['anat_controller']
+    duration = 3.0
+    options = {'m_bar_source': 'model', 'm_bar_model_scale': 0.3}
+    controller = nodes.node(
+        'controller', 'controller', 'lockstep:=true', 'state_qos:=reliable',
+        'state_timeout_s:=0.0', f"model_file:={MODELS_DIR / 'ur5e.xml'}",
+        *(f'{name}:={value}' for name, value in options.items()), config=params)
+    probe = nodes.probe('probe', '/joint_states:JointState')
+    plant = nodes.node('plant', 'plant', 'clock:=lockstep', f'duration_s:={duration}',
+                       'start_subscribers:=2', config=params)
+    assert plant.wait_exit(START_TIMEOUT_S + 60) == 0, plant.tail() + controller.tail()
+    assert controller.stop() == 0, controller.tail()
+    k, position, _ = probed_lockstep_states(probe, values['joints'], round(duration * RATE_HZ))
+
+    scenario, settings = offline_run(params, duration=duration)
+    offline = simulate(scenario, settings.replace(**options))
+    constant = simulate(scenario, settings)
+    assert np.max(np.abs(position - offline.q[k])) <= EXACT
+    # and M̄ did come from the model: the run differs from the file's constant M̄
+    assert np.max(np.abs(offline.q - constant.q)) > 1e3 * EXACT

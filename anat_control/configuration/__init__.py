@@ -4,6 +4,7 @@ core's objects (no rclpy here).
 * :mod:`.definitions`: :data:`PLANT_PARAMETERS`, :data:`CONTROLLER_PARAMETERS`,
   :data:`RECORDER_PARAMETERS` (each a tuple of :class:`~anat_control.params.Param`);
 * :mod:`.conversions`: :func:`plant_scenario`, :func:`controller_law_settings`,
+  :func:`controller_inertia_model` (M(q) for ``m_bar_source model``),
   :func:`controller_reference`, :func:`controller_trajectory_settings` and the encodings
   (effort limit 0 = none, position limits 0 and 0 = none, one number = every joint);
 * :mod:`.files`: parameter YAML files: load, check, ``config/arms/<arm>.yaml``, and the
@@ -14,6 +15,7 @@ from .conversions import (
     arm_joint_names,
     controller_core_reference,
     controller_defaults,
+    controller_inertia_model,
     controller_joints,
     controller_law_settings,
     controller_reference,
@@ -60,7 +62,8 @@ __all__ = [
     'PRESET_PARAMETERS', 'ParameterFileError', 'RECORDER_PARAMETERS', 'REFERENCE_MODES',
     'TRAJECTORY_PARAMETERS', 'TRAJECTORY_PARAMETER_NAMES', 'arm_file',
     'arm_joint_names', 'check_nodes', 'check_parameter_file', 'controller_core_reference',
-    'controller_defaults', 'controller_joints', 'controller_law_settings',
+    'controller_defaults', 'controller_inertia_model', 'controller_joints',
+    'controller_law_settings',
     'controller_reference', 'controller_reference_mode', 'controller_reference_settings',
     'controller_trajectory_settings', 'effort_limits_to_law', 'law_values', 'load_parameter_file',
     'model_file_parameters', 'offline_run', 'offline_run_nodes', 'per_joint_list', 'plant_defaults',

@@ -126,6 +126,13 @@ def _ros_per_joint(value):
     return float(value) if isinstance(value, (int, float)) else [float(v) for v in value]
 
 
+def _ros_armature(value) -> list[float]:
+    """ArmPerturbation's armature (None = the model's) as the ROS list ([] = the model's)."""
+    if value is None:
+        return []
+    return [float(value)] if isinstance(value, (int, float)) else [float(v) for v in value]
+
+
 def plant_defaults(scenario: str = 'paper', arm: str = 'anat3') -> dict:
     """The plant parameters' values before any are given, for this preset and arm.
 
@@ -142,6 +149,9 @@ def plant_defaults(scenario: str = 'paper', arm: str = 'anat3') -> dict:
         payload_mass=float(preset.perturbation.payload_mass),
         viscous_friction=_ros_per_joint(preset.perturbation.viscous_friction),
         coulomb_friction=_ros_per_joint(preset.perturbation.coulomb_friction),
+        armature=_ros_armature(preset.perturbation.armature),
+        mass_scale=float(preset.perturbation.mass_scale),
+        wrist_inertia_scale=float(preset.perturbation.wrist_inertia_scale),
         noise_q_std=float(preset.noise_q_std), noise_dq_std=float(preset.noise_dq_std),
         jitter_std=float(preset.jitter_std), seed=int(preset.seed),
         initial_positions=[float(v) for v in preset.q0],
@@ -205,7 +215,10 @@ def plant_scenario(values: Mapping) -> Scenario:
         perturbation = ArmPerturbation(
             payload_mass=merged['payload_mass'],
             viscous_friction=_fit_friction('viscous_friction', merged, n),
-            coulomb_friction=_fit_friction('coulomb_friction', merged, n))
+            coulomb_friction=_fit_friction('coulomb_friction', merged, n),
+            armature=_armature(merged['armature'], n),
+            mass_scale=merged['mass_scale'],
+            wrist_inertia_scale=merged['wrist_inertia_scale'])
         return preset.replace(
             arm=merged['arm'],
             duration=merged['duration_s'] if merged['duration_s'] > 0 else preset.duration,
@@ -226,6 +239,18 @@ def plant_scenario(values: Mapping) -> Scenario:
             if text.startswith(field + ' '):
                 text = f'parameter {parameter!r} ({field}): ' + text[len(field) + 1:]
         raise ValueError(text) from None
+
+
+def _armature(values, n: int):
+    """ROS ``armature`` ([] = the model's, one value = every joint, else n) in
+    ArmPerturbation's terms (None = the model's)."""
+    values = [float(v) for v in values]
+    if not values:
+        return None
+    if len(values) not in (1, n) or not all(math.isfinite(v) and v >= 0 for v in values):
+        raise ValueError(f"parameter 'armature' must be [] (the model's), one value or {n} "
+                         f'(one per joint), each finite and >= 0 kg·m², got {values}')
+    return values[0] if len(values) == 1 else tuple(values)
 
 
 def _fit_friction(name: str, values: Mapping, n: int):
@@ -266,6 +291,29 @@ def controller_law_settings(values: Mapping, n: int) -> LawSettings:
     settings = LawSettings(**law_values(values, n))
     settings.arrays(n)
     return settings
+
+
+def controller_inertia_model(values: Mapping, joints):
+    """The nominal inertia model of ``m_bar_source model``: ``q -> M(q)`` of the controlled
+    joints, from ``model_file`` or else ``robot_description``
+    (:class:`~anat_control.arms.inertia.ModelInertia`); None when neither is given.
+
+    Raises
+    ------
+    ValueError
+        Naming the parameter: ``m_bar_source`` is model and no model is given, or the model
+        cannot be loaded (its path and the loader's reason), or lacks a controlled joint.
+    """
+    from ..arms.inertia import load_model_inertia  # MuJoCo only when a model is given
+
+    given = {name: CONTROLLER[name].validate(values.get(name, CONTROLLER[name].default))
+             for name in ('m_bar_source', 'model_file', 'robot_description')}
+    model = load_model_inertia(joints, given['model_file'], given['robot_description'])
+    if model is None and given['m_bar_source'] == 'model':
+        raise ValueError("parameter 'm_bar_source' is model, but no arm model is given: set "
+                         "'model_file' (ur5e, panda, anat3 or a URDF/MJCF path) or "
+                         "'robot_description' (the URDF text), or use m_bar_source constant")
+    return model
 
 
 def controller_defaults(n: int) -> dict:

@@ -57,7 +57,8 @@ LAW_PARAMETER_NAMES = tuple(p.name for p in LAW_PARAMETERS)
 #: Plant parameters whose default comes from the ``scenario`` preset (left out of the arm
 #: files, so that ``scenario: robust`` really brings the robust perturbations).
 PRESET_PARAMETERS = ('rate_hz', 'disturbance_scale', 'payload_mass', 'viscous_friction',
-                     'coulomb_friction', 'noise_q_std', 'noise_dq_std', 'jitter_std', 'seed',
+                     'coulomb_friction', 'armature', 'mass_scale', 'wrist_inertia_scale',
+                     'noise_q_std', 'noise_dq_std', 'jitter_std', 'seed',
                      'initial_positions', 'initial_velocities', 'inner_step_s')
 
 _ARM_TEXT = 'anat3 (closed form), ur5e, panda, or the path of a URDF/MJCF file'
@@ -114,6 +115,18 @@ PLANT_PARAMETERS = (
     Param('coulomb_friction', 'per_joint', 0.0,
           'smooth Coulomb friction added per joint (N·m), unknown to the controller',
           **_NONNEG),
+    Param('armature', 'float_list', (),
+          "rotor inertia per joint (kg·m²), replacing the model's, unknown to the controller: "
+          "one value (every joint) or one per joint; [] = the model's (an ideal link-side "
+          'torque interface is 0)'),
+    Param('mass_scale', 'float', PAPER.perturbation.mass_scale,
+          'multiplies the mass and inertia of every link, unknown to the controller',
+          low=0.0, low_inclusive=False, high=INF, high_inclusive=False),
+    Param('wrist_inertia_scale', 'float', PAPER.perturbation.wrist_inertia_scale,
+          'multiplies, on top of mass_scale, the mass and inertia of the links the last '
+          'three joints move (the last joint on an arm of fewer than six): a similar arm with '
+          'lighter or heavier wrists', low=0.0, low_inclusive=False, high=INF,
+          high_inclusive=False),
     Param('noise_q_std', 'float', PAPER.noise_q_std,
           'std of the position measurement noise (rad)', **_NONNEG),
     Param('noise_dq_std', 'float', PAPER.noise_dq_std,
@@ -218,6 +231,15 @@ CONTROLLER_PARAMETERS = (
           'controlled joints, in the order of the effort command (picked by name out of '
           'joint_states)'),
     *LAW_PARAMETERS,
+    Param('model_file', 'str', '',
+          "the arm model M̄ is taken from with m_bar_source model: ur5e, panda, anat3 or "
+          "the path of a URDF/MJCF file (as the plant's arm; a relative path from the working "
+          "directory); the controller's joints are found in it by name; empty = "
+          'robot_description'),
+    Param('robot_description', 'str', '',
+          'the URDF (or MJCF) text of the arm, as ROS arms publish it and ros2_control passes '
+          'it to controllers: the model of m_bar_source model when model_file is empty '
+          '(package:// meshes are dropped: M(q) needs only the inertials)'),
     *REFERENCE_PARAMETERS,
     *TRAJECTORY_PARAMETERS,
     Param('state_timeout_s', 'float', 0.5, 'stop commanding when no state came for this long '

@@ -329,6 +329,10 @@ class ControllerCore:
     resume_after_stop : ``'hold'`` or ``'reference'``
         What ``sinusoid`` and ``quintic`` do at the restart after a stop: hold the measured
         pose (default) or go on with the reference time (module docstring).
+    inertia_model : callable, optional
+        ``q -> M(q)`` (n, n) of the controlled joints in their order (e.g.
+        :class:`~anat_control.arms.inertia.ModelInertia`): the arm model the law takes M̄
+        from with ``m_bar_source`` ``model``; without it that setting is refused.
 
     Raises
     ------
@@ -341,7 +345,7 @@ class ControllerCore:
                  trajectory_settings: TrajectorySettings | None = None,
                  state_timeout_s: float = 0.5, on_state_timeout: str = 'zero',
                  max_state_age_s: float | None = None, lockstep: bool = False,
-                 resume_after_stop: str = 'hold'):
+                 resume_after_stop: str = 'hold', inertia_model=None):
         self._map = JointMap(joints)
         self.joints = self._map.joints
         n = len(self.joints)
@@ -355,8 +359,9 @@ class ControllerCore:
         self._follower = (TrajectoryFollower(self._trajectory_settings)
                           if reference == 'trajectory' else None)
         self._law_settings = self._checked_law_settings(
-            LawSettings() if law_settings is None else law_settings)
-        self._law: TdeLaw = make_law(self._law_settings, n_joints=n)
+            LawSettings() if law_settings is None else law_settings, inertia_model)
+        self._law: TdeLaw = make_law(self._law_settings, n_joints=n,
+                                     inertia_model=inertia_model)
         self.state_timeout_s, self.on_state_timeout = self._checked_timeout(
             state_timeout_s, on_state_timeout)
         self._max_age_given = (None if max_state_age_s is None else
@@ -963,6 +968,9 @@ class ControllerCore:
             'max_state_age_s': self.max_state_age_s,
             'lockstep': self.lockstep,
             'supervisor': self.supervisor_report(),
+            # where M̄(q) of m_bar_source model comes from (None: no model given)
+            'inertia_model': getattr(self._law.inertia_model, 'source',
+                                     None if self._law.inertia_model is None else 'given'),
         })
 
     def supervisor_report(self) -> dict | None:
@@ -978,12 +986,17 @@ class ControllerCore:
             'stop': self._supervisor_stop})
 
     # --- checks ----------------------------------------------------------------------------
-    def _checked_law_settings(self, settings) -> LawSettings:
+    def _checked_law_settings(self, settings, inertia_model=None) -> LawSettings:
         if isinstance(settings, Mapping):
             settings = LawSettings.from_dict(dict(settings))
         if not isinstance(settings, LawSettings):
             raise ValueError(f'law settings must be a LawSettings or a mapping, got {settings!r}')
         settings.arrays(self.n_joints)  # every field, for this many joints (names the field)
+        law = getattr(self, '_law', None)
+        if settings.m_bar_source == 'model' and inertia_model is None and \
+                (law is None or law.inertia_model is None):
+            raise ValueError("m_bar_source model needs the arm's model: the controller has "
+                             "none (parameters 'model_file', 'robot_description')")
         return settings
 
     def _checked_trajectory_settings(self, settings) -> TrajectorySettings:

@@ -95,6 +95,12 @@ says so; the next state restarts the law holding the measured pose, in every ref
 the demos of the paper's scenario did).
 
 Parameters: :data:`anat_control.configuration.CONTROLLER_PARAMETERS` (docs/parameters.md).
+With ``m_bar_source: model`` M̄(q) = ``m_bar_model_scale`` · diag(M(q)) comes from the arm's
+model at every state: ``model_file`` (a shipped arm's name or a URDF/MJCF path) or else
+``robot_description`` (the URDF text, as ros2_control passes it), loaded with the package's
+MuJoCo loader and mapped to ``joints`` by name
+(:func:`~anat_control.configuration.controller_inertia_model`); with no model, or one that
+cannot be loaded, configure is refused, naming the parameter (and the file and why).
 The law settings and the trajectory tolerances may change at run time (``ros2 param set``):
 each value is checked by its definition, then all together by the core; a refused value
 names the parameter and the old one stays. ``effort_limits`` 0 means no limit;
@@ -124,6 +130,7 @@ from ..configuration import (
     TRAJECTORY_PARAMETER_NAMES,
     controller_core_reference,
     controller_defaults,
+    controller_inertia_model,
     controller_joints,
     controller_law_settings,
     controller_trajectory_settings,
@@ -281,6 +288,7 @@ class ControllerNode(LifecycleNode):
         n = len(self.joints)
         try:
             mode, reference_settings = controller_core_reference(checked, n)
+            inertia_model = controller_inertia_model(checked, self.joints)
             return ControllerCore(
                 self.joints, controller_law_settings(checked, n), mode,
                 reference_settings=reference_settings,
@@ -289,7 +297,8 @@ class ControllerNode(LifecycleNode):
                 on_state_timeout=checked['on_state_timeout'],
                 max_state_age_s=checked['max_state_age_s'],
                 lockstep=checked['lockstep'],
-                resume_after_stop=checked['resume_after_stop'])
+                resume_after_stop=checked['resume_after_stop'],
+                inertia_model=inertia_model)
         except ValueError as error:
             raise ParameterError(str(error)) from error
 
