@@ -34,6 +34,7 @@ from ..sim.scenario import Scenario, fit_perturbation, get_scenario
 from .definitions import (
     LAW_PARAMETER_NAMES,
     NODE_PARAMETERS,
+    ROS_MODEL_ARMATURE,
     ROS_NO_EFFORT_LIMIT,
     ROS_NO_POSITION_LIMIT,
     ROS_NOT_CHECKED,
@@ -126,11 +127,11 @@ def _ros_per_joint(value):
     return float(value) if isinstance(value, (int, float)) else [float(v) for v in value]
 
 
-def _ros_armature(value) -> list[float]:
-    """ArmPerturbation's armature (None = the model's) as the ROS list ([] = the model's)."""
+def _ros_armature(value):
+    """ArmPerturbation's armature (None = the model's) as the ROS value (-1 = the model's)."""
     if value is None:
-        return []
-    return [float(value)] if isinstance(value, (int, float)) else [float(v) for v in value]
+        return ROS_MODEL_ARMATURE
+    return _ros_per_joint(value)
 
 
 def plant_defaults(scenario: str = 'paper', arm: str = 'anat3') -> dict:
@@ -241,16 +242,16 @@ def plant_scenario(values: Mapping) -> Scenario:
         raise ValueError(text) from None
 
 
-def _armature(values, n: int):
-    """ROS ``armature`` ([] = the model's, one value = every joint, else n) in
-    ArmPerturbation's terms (None = the model's)."""
-    values = [float(v) for v in values]
-    if not values:
+def _armature(value, n: int):
+    """ROS ``armature`` (-1 = the model's; one number = every joint) in ArmPerturbation's
+    terms (None = the model's): the one conversion."""
+    values = per_joint_list('armature', value, n)
+    if all(v == ROS_MODEL_ARMATURE for v in values):
         return None
-    if len(values) not in (1, n) or not all(math.isfinite(v) and v >= 0 for v in values):
-        raise ValueError(f"parameter 'armature' must be [] (the model's), one value or {n} "
-                         f'(one per joint), each finite and >= 0 kg·m², got {values}')
-    return values[0] if len(values) == 1 else tuple(values)
+    if not all(math.isfinite(v) and v >= 0 for v in values):
+        raise ValueError(f"parameter 'armature' must be -1 (the model's, on every joint) or "
+                         f'finite values >= 0 kg·m², got {values}')
+    return values[0] if len(set(values)) == 1 else tuple(values)
 
 
 def _fit_friction(name: str, values: Mapping, n: int):

@@ -10,6 +10,7 @@ Encodings that differ from the core's, each converted in one place
 * ``effort_limits``: in ROS parameters 0 means "no limit", as ros2_control users write it;
   the law's own encoding is inf;
 * ``inner_step_s``: 0 means the arm's own default step (the core's None);
+* ``armature``: -1 means the model's own (ArmPerturbation's None);
 * ``position_min`` / ``position_max``: a joint with both 0 has no position limits (the core's
   −inf / inf);
 * the trajectory tolerances, ``start_tolerance`` included: 0 means not checked (JTC's
@@ -61,6 +62,9 @@ PRESET_PARAMETERS = ('rate_hz', 'disturbance_scale', 'payload_mass', 'viscous_fr
                      'noise_q_std', 'noise_dq_std', 'jitter_std', 'seed',
                      'initial_positions', 'initial_velocities', 'inner_step_s')
 
+#: The ROS encoding of "the model's own armature" (ArmPerturbation's None); converted in
+#: :func:`anat_control.configuration.conversions.plant_scenario`.
+ROS_MODEL_ARMATURE = -1.0
 _ARM_TEXT = 'anat3 (closed form), ur5e, panda, or the path of a URDF/MJCF file'
 _STRICT_TEXT = ('a parameter given to the node (file or command line) that it does not know '
                 '(a misspelt name, which ROS 2 would ignore): false = a warning naming the '
@@ -115,10 +119,10 @@ PLANT_PARAMETERS = (
     Param('coulomb_friction', 'per_joint', 0.0,
           'smooth Coulomb friction added per joint (N·m), unknown to the controller',
           **_NONNEG),
-    Param('armature', 'float_list', (),
-          "rotor inertia per joint (kg·m²), replacing the model's, unknown to the controller: "
-          "one value (every joint) or one per joint; [] = the model's (an ideal link-side "
-          'torque interface is 0)'),
+    Param('armature', 'per_joint', ROS_MODEL_ARMATURE,
+          "rotor inertia per joint (kg·m²), replacing the model's, unknown to the controller; "
+          "-1 = the model's (an ideal link-side torque interface is 0)",
+          low=ROS_MODEL_ARMATURE, high=INF, high_inclusive=False),
     Param('mass_scale', 'float', PAPER.perturbation.mass_scale,
           'multiplies the mass and inertia of every link, unknown to the controller',
           low=0.0, low_inclusive=False, high=INF, high_inclusive=False),
