@@ -11,7 +11,7 @@ nodes' run is the offline run of the same settings.
 from __future__ import annotations
 
 import numpy as np
-from test_nodes_process import EXACT, START_TIMEOUT_S, probed_lockstep_states
+from test_nodes_process import EXACT, START_TIMEOUT_S, probed_lockstep_states, wait_until
 
 from anat_control.arms import MODELS_DIR
 from anat_control.configuration import arm_file, controller_reference, offline_run
@@ -85,3 +85,36 @@ def test_mbar_from_the_model_file_runs_as_offline(nodes):
     assert np.max(np.abs(position - offline.q[k])) <= EXACT
     # and M̄ did come from the model: the run differs from the file's constant M̄
     assert np.max(np.abs(offline.q - constant.q)) > 1e3 * EXACT
+
+
+def test_a_supervisor_stop_stops_the_controller_and_says_why(nodes):
+    """When lowering M̄ is not allowed (floor = the configured M̄) the supervisor asks for a
+    stop: the node sends the configured zero command, says why, refuses the states that
+    follow and goes on running (it exits cleanly when stopped)."""
+    params = arm_file('ur5e')
+    values = check_parameter_file(params)['anat_controller']
+    m_bar = np.array(values['m_bar'], dtype=float)
+    m_bar[WRIST] *= 6.0
+    controller = nodes.node(
+        'controller', 'controller', 'lockstep:=true', 'state_qos:=reliable',
+        'state_timeout_s:=0.0', f'm_bar:={m_bar.tolist()}', 'supervisor:=adapt',
+        'supervisor_min_scale:=1.0', config=params)
+    probe = nodes.probe('probe', '/joint_states:JointState',
+                        '/effort_controller/commands:Float64MultiArray')
+    plant = nodes.node('plant', 'plant', 'clock:=lockstep', 'duration_s:=3.0',
+                       'start_subscribers:=2', config=params)
+    wait_until(lambda: 'stopped commanding' in controller.text(), START_TIMEOUT_S + 60,
+               'the supervisor stop', watch=[controller, plant])
+    wait_until(lambda: 'state refused' in controller.text(), 10.0,
+               'a state refused after the stop', watch=[controller, plant])
+    assert controller.alive(), controller.tail()
+    assert plant.alive()  # lockstep: waiting for an answer that does not come
+    assert plant.stop() == 0
+    assert controller.stop() == 0, controller.tail()
+    line = next(text for text in controller.text().splitlines()
+                if 'stopped commanding' in text)
+    assert f'joint {WRIST}: TDE gain' in line and 'at the smallest M̄' in line, line
+    commands = probe.messages('/effort_controller/commands')
+    assert commands and commands[-1]['data'] == [0.0] * len(values['joints'])
+    states = probe.messages('/joint_states')
+    assert states[-1]['stamp'] < 0.5e9  # stopped within 0.5 s of plant time

@@ -504,7 +504,7 @@ class ControllerNode(LifecycleNode):
             self.get_logger().error(f'{stop.reason}: stopped commanding; states are refused '
                                     'until a parameter is set or the node is configured again')
             self._publish_settings()
-            self._publish_statuses()
+            self.publish_statuses()
             return
         self.get_logger().warning(f'state refused ({self.core.refused} so far): '
                                   f'{refusal.message}', throttle_duration_sec=1.0)
