@@ -27,10 +27,13 @@ between their minutes anyway. Sharing the plant adds one light process; the cont
 the echo then get the same state message at the same instant, under the same load, and are
 timed by the same recorder, so the comparison is paired state by state.
 
-The controller runs the arm file with ``m_bar`` 0.05 (``CONTROLLER_OVERRIDES``, ``--set``):
-with the file's 0.15 the real-time loop diverges at 1 kHz on this VM within 0.2-2.5 s (the
-plain ``bringup --rate 1000`` does too), while the offline loop at 1 kHz is stable: the TDE
-takes τ_{k-1} as applied, and here the command arrives one or two periods late.
+The controller runs the arm file with its own M̄ and the options of the new defaults
+(``CONTROLLER_OVERRIDES``, ``--set``: ``tde_torque`` measured and the rest of
+:data:`anat_control.tuning.matrix.DEFAULT_OPTIONS`): the TDE takes the torque that acted, as
+the plant reports it, so the command arriving one or two periods late (1-1.5 ms here) no
+longer makes the loop diverge, as it did with ``tde_torque`` commanded (the soak then ran
+with ``m_bar`` 0.05). Also recorded: how long a torque stayed at its effort limit, and what
+the supervisor did (its log lines).
 
 What is measured, all from the bag (no probe process adding its own load):
 
@@ -79,6 +82,7 @@ import numpy as np
 import yaml
 
 from anat_control.tools.domains import claim_domain_id, release_domain_id
+from anat_control.tuning.matrix import DEFAULT_OPTIONS
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
@@ -101,10 +105,13 @@ RATIO_TARGET = 1.1              # controller p50 latency / echo p50 latency, at 
 START_TIMEOUT_S = 60.0          # nodes up and recorder listening
 STOP_TIMEOUT_S = 30.0
 ECHO_PAIRING_S = 10             # an echo answer is looked for up to this long after its state
-# The arm file's M̄ = 0.15 diverges at 1 kHz in real time here (docs/soak.md): its TDE takes
-# τ_{k-1} as applied, but the command arrives 1-2 periods late. M̄ = 0.05 keeps the loop
-# stable for the soak, which is about memory, answers, latency and the bag, not tracking.
-CONTROLLER_OVERRIDES: tuple[str, ...] = ('m_bar:=0.05',)
+# The arm file's own M̄ with the options of the new defaults (tuning.matrix.DEFAULT_OPTIONS):
+# the TDE takes the torque that acted (the effort the plant reports), not the command sent,
+# which arrives 1-2 periods late at 1 kHz here; with tde_torque commanded the file's M̄
+# diverged within 0.2-2.5 s and the soak ran with m_bar:=0.05 (docs/soak.md).
+CONTROLLER_OVERRIDES: tuple[str, ...] = tuple(
+    f'{name}:={str(value).lower() if isinstance(value, bool) else value}'
+    for name, value in DEFAULT_OPTIONS.items())
 
 STATES, COMMANDS, SIGNALS = ('/joint_states', '/effort_controller/commands',
                              '/anat_controller/signals')
@@ -396,6 +403,7 @@ def log_counts(soak: Soak) -> dict:
         'recorder_messages': log_count(n['recorder'].text(), r'closed, (\d+) messages',
                                        'bag summary'),
         'killed': [name for name, node in n.items() if node.killed],
+        'supervisor': [line for line in controller.splitlines() if 'supervisor' in line][:50],
         'warning_count': {name: len(lines) for name, lines in warnings.items()},
         'warnings': {name: lines[:10] for name, lines in warnings.items() if lines},
     }
@@ -423,7 +431,8 @@ def pair_controller(bag) -> tuple[np.ndarray, np.ndarray, dict]:
             'ambiguous_tau': sum(v is None for v in stamp_of.values()),
             # ε = q − q_d (eq. 4), the second block: is the loop still tracking?
             'eps_stamp_ns': signals.stamp_ns.astype(np.int64),
-            'abs_eps_rad': np.abs(signals['position'][:, N_JOINTS:2 * N_JOINTS]).max(axis=1)}
+            'abs_eps_rad': np.abs(signals['position'][:, N_JOINTS:2 * N_JOINTS]).max(axis=1),
+            'tau': signals['position'][:, :N_JOINTS]}
     return stamps, answers.log_time_ns.astype(np.int64), info
 
 
@@ -556,6 +565,26 @@ def figure(value: float, unit: str, n: int, target: float | None = None,
             'role': role, **extra}
 
 
+def effort_limits() -> np.ndarray:
+    """The controller's effort limits in the arm file (0 = none: inf)."""
+    nodes = yaml.safe_load(CONFIG.read_text())
+    value = nodes['anat_controller']['ros__parameters'].get('effort_limits', 0.0)
+    limits = np.broadcast_to(np.asarray(value, dtype=float), (N_JOINTS,))
+    return np.where(limits == 0, np.inf, limits)
+
+
+def longest_run_s(flags: np.ndarray, stamps_ns: np.ndarray) -> float:
+    """The longest stretch of stamps (s) over which ``flags`` stays true."""
+    longest, start = 0.0, None
+    for flag, stamp in zip(flags.tolist(), stamps_ns.tolist(), strict=True):
+        if not flag:
+            start = None
+            continue
+        start = stamp if start is None else start
+        longest = max(longest, (stamp - start) * 1e-9)
+    return longest
+
+
 def build_figures(bag: dict, counts: dict, growth: dict, cpu: dict, minutes: list) -> dict:
     published = counts['plant_published']
     figures = {}
@@ -612,7 +641,21 @@ def build_figures(bag: dict, counts: dict, growth: dict, cpu: dict, minutes: lis
         float(np.nanmax(eps)) if eps.size else math.nan, 'rad', eps.size,
         after_s=SETTLED_S,
         method='largest |q - q_d| of any joint in /anat_controller/signals after after_s: '
-               'the loop is stable (the arm file at 1 kHz is not: docs/soak.md)')
+               'is the loop stable? (the arm file with tde_torque commanded was not at 1 kHz: '
+               'docs/soak.md)')
+    tau, stamps = bag['controller']['tau'], bag['controller']['eps_stamp_ns']
+    limits = effort_limits()
+    at_limit = np.abs(tau) >= limits * (1 - 1e-9)
+    figures['torque_at_limit.samples'] = figure(
+        int(at_limit.any(axis=1).sum()), 'states', len(tau), limits=limits.tolist(),
+        method='answers with a torque at its effort limit (the file\'s), any joint')
+    figures['torque_at_limit.longest_s'] = figure(
+        longest_run_s(at_limit.any(axis=1), stamps), 's', len(tau),
+        method='longest stretch of state time with a torque at its limit (pinned: the '
+               'matrix counts 0.02 s)')
+    figures['supervisor_events'] = figure(
+        sum('supervisor:' in line for line in counts['supervisor']), 'events', 1,
+        method="the controller's log lines 'supervisor: <joint>: ...' (M̄ lowered)")
     finite = [row['ratio_p50'] for row in minutes if not math.isnan(row['ratio_p50'])]
     figures['latency_ratio.p50.worst_minute'] = figure(max(finite, default=math.nan), 'x',
                                                        len(minutes))
