@@ -40,8 +40,8 @@ def ros_env(tmp_path):
 
 @pytest.fixture
 def nodes(ros_env, tmp_path):
-    """Node processes of a test (test_nodes_process.Nodes), all stopped at its end."""
-    from test_nodes_process import Nodes
+    """Node processes of a test (support.processes.Nodes), all stopped at its end."""
+    from support.processes import Nodes
 
     started = Nodes(ros_env, tmp_path)
     try:

@@ -15,7 +15,7 @@ import shutil
 import subprocess
 import sys
 
-from ros_helpers import stop
+from support.ros_helpers import stop
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = 'anat_control'

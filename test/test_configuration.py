@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from user_arm import TWO_LINK_URDF
+from support.user_arm import TWO_LINK_URDF
 import yaml
 
 from anat_control.configuration import (

@@ -10,7 +10,7 @@ track.
 from __future__ import annotations
 
 import numpy as np
-from test_nodes_process import EXACT, START_TIMEOUT_S, probed_lockstep_states
+from support.processes import EXACT, START_TIMEOUT_S, probed_lockstep_states
 
 from anat_control.configuration import arm_file, controller_reference, offline_run
 from anat_control.configuration.files import check_parameter_file

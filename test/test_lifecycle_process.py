@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
-from test_nodes_process import START_TIMEOUT_S, Nodes, hold, wait_until
+from support.processes import START_TIMEOUT_S, Nodes, hold, wait_until
 
 from anat_control import topics
 from anat_control.nodes.lifecycle_client import LifecycleClient, LifecycleError

@@ -1,6 +1,6 @@
 """The recorder as a separate process: clean stop on SIGINT, bounded loss on SIGKILL.
 
-Each test runs the recorder and a publisher (test/ros_helpers.py) in a private ROS domain.
+Each test runs the recorder and a publisher (test/support/ros_helpers.py) in a private ROS domain.
 The publisher waits for the recorder's subscription to match before it publishes, so the
 0.3-3 s discovery delay costs time, not messages.
 """
@@ -13,8 +13,8 @@ import time
 
 import numpy as np
 import pytest
-import ros_helpers as helpers
 from rosbags.highlevel import AnyReader
+import support.ros_helpers as helpers
 import yaml
 
 from anat_control.bag.reader import read_bag

@@ -18,7 +18,7 @@ import subprocess
 import sys
 import time
 
-from ros_helpers import clean_shared_memory, stop
+from support.ros_helpers import clean_shared_memory, stop
 
 from anat_control.bag.reader import read_bag
 from anat_control.topics import SIGNALS_TOPIC

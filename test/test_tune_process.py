@@ -9,7 +9,7 @@ same file.
 from __future__ import annotations
 
 import numpy as np
-from test_nodes_process import EXACT, PERIOD_NS, START_TIMEOUT_S, probed_lockstep_states
+from support.processes import EXACT, PERIOD_NS, START_TIMEOUT_S, probed_lockstep_states
 
 from anat_control.configuration import check_parameter_file, controller_reference, offline_run
 from anat_control.sim.simulate import simulate

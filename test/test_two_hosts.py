@@ -1,12 +1,12 @@
 """Two hosts (issue 8): the plant and its recorder on one, the controller on the other, over a
 link the test cuts.
 
-The hosts are two network namespaces joined by a veth pair (:mod:`netns`, root only; the
+The hosts are two network namespaces joined by a veth pair (:mod:`support.netns`, root only; the
 tests skip elsewhere with the reason): namespace A (10.200.0.1) runs the plant and the
 recorder, namespace B (10.200.0.2) the controller, ANAT-3 at 100 Hz in real time with the
 arm file config/arms/anat3.yaml (the default sinusoid), each process in the test's own
 ROS_DOMAIN_ID, with subnet discovery and the other host as a static peer. Processes are
-:class:`test_nodes_process.Proc` (own session, output in ``<tmp>/<name>.log``); waits are on
+:class:`support.processes.Proc` (own session, output in ``<tmp>/<name>.log``); waits are on
 conditions (a log line, a process exit) with timeouts; the run's length and the cut's are
 the experiment's.
 
@@ -36,10 +36,10 @@ import sys
 import textwrap
 import time
 
-from netns import built_two_hosts, namespaces, shared_memory_crossings, two_hosts  # noqa: F401
 import numpy as np
 import pytest
-from test_nodes_process import (
+from support.netns import built_two_hosts, namespaces, shared_memory_crossings, two_hosts  # noqa: F401
+from support.processes import (
     RT_RMS_FACTOR,
     RT_RMS_SLACK,
     START_TIMEOUT_S,
@@ -465,7 +465,7 @@ import json
 import os
 import subprocess
 
-from netns import two_hosts  # noqa: F401
+from support.netns import two_hosts  # noqa: F401
 
 
 def test_fails_with_processes_in_both_namespaces(two_hosts):
@@ -479,7 +479,7 @@ def test_fails_with_processes_in_both_namespaces(two_hosts):
 
 
 def test_namespaces_and_their_processes_are_removed_after_a_failing_test(tmp_path):
-    from netns import unavailable_reason
+    from support.netns import unavailable_reason
     reason = unavailable_reason()
     if reason:
         pytest.skip(reason)

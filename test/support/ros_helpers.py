@@ -1,6 +1,6 @@
 """Helpers for tests that run ROS 2 nodes as separate processes.
 
-Run as a script, it publishes test JointState messages (``python test/ros_helpers.py
+Run as a script, it publishes test JointState messages (``python test/support/ros_helpers.py
 --count 200 --rate 200``): it waits for a matched subscription (never a fixed sleep),
 publishes message i with the content of :func:`joint_state_values` (so a test can check
 every recorded message), prints ``published <i>`` after each one, waits until every
