@@ -29,13 +29,13 @@ from control_msgs.srv import QueryTrajectoryState
 import numpy as np
 import pytest
 from rclpy.action import ActionClient as RclpyActionClient
+from support.controller_client import JOINTS, NS, PLANT, Client, wait_status
 from support.processes import (
     START_TIMEOUT_S,
     by_name,
     recorder_listens_to_controller,
     wait_until,
 )
-from test_controller_process import JOINTS, NS, PLANT, Client, wait_status
 from trajectory_msgs.msg import JointTrajectoryPoint
 
 from anat_control import topics
