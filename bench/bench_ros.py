@@ -43,7 +43,6 @@ import os
 from pathlib import Path
 import re
 import shutil
-import signal
 import subprocess
 import sys
 import tempfile
@@ -61,6 +60,7 @@ from common import (
 import numpy as np
 
 from anat_control.tools.domains import claim_domain_id
+from anat_control.tools.processes import LogFile, Process, Processes
 
 ROOT = Path(__file__).resolve().parent
 REPO = ROOT.parent
@@ -77,6 +77,7 @@ BAG_TARGET = 500_000.0          # JointState/s from bag to numpy, at least (issu
 EXECUTORS = ('events', 'single')  # ANAT_EXECUTOR of the controller; events is the default
 DEFAULT_EXECUTOR = 'events'
 WARMUP_STATES = 10              # processing samples dropped at the start of each run
+STOP_TIMEOUT_S = 15.0           # a node stopped with SIGINT is SIGKILLed after this
 
 TABLE = {'columns': (('median', 10), ('p10', 10), ('p99', 10), ('n', 7)), 'name_width': 44,
          'unit_width': 14, 'target_width': 14}
@@ -115,59 +116,6 @@ def figure(samples, unit: str, target: float | None = None, stat: str = 'median'
 
 # --- processes --------------------------------------------------------------------------
 
-class Processes:
-    """Node processes started by this bench; whatever is left is stopped at exit."""
-
-    def __init__(self, env: dict, logs: Path):
-        self.env = env
-        self.logs = logs
-        self.running: list[subprocess.Popen] = []
-        self.killed = False
-
-    def start(self, command: list[str], log_name: str, env: dict | None = None,
-              stdout=None) -> subprocess.Popen:
-        log = open(self.logs / log_name, 'w')  # noqa: SIM115 (the child holds it)
-        process = subprocess.Popen(command, cwd=REPO, env=env or self.env,
-                                   stdout=stdout or log,
-                                   stderr=log if stdout else subprocess.STDOUT, text=True)
-        log.close()
-        self.running.append(process)
-        return process
-
-    def stop(self, process: subprocess.Popen, timeout_s: float = 15.0) -> int:
-        if process.poll() is None:
-            process.send_signal(signal.SIGINT)
-            try:
-                process.wait(timeout_s)
-            except subprocess.TimeoutExpired:
-                process.kill()
-                process.wait()
-                self.killed = True
-        with contextlib.suppress(ValueError):
-            self.running.remove(process)
-        return process.returncode
-
-    def wait(self, process: subprocess.Popen, timeout_s: float) -> int:
-        try:
-            return process.wait(timeout_s)
-        except subprocess.TimeoutExpired:
-            self.stop(process)
-            raise RuntimeError(f'{process.args[:4]} did not finish within {timeout_s:g} s '
-                               f'(logs in {self.logs})') from None
-        finally:
-            with contextlib.suppress(ValueError):
-                self.running.remove(process)
-
-    def close(self):
-        for process in list(self.running):
-            self.stop(process, timeout_s=5.0)
-        if self.killed:  # a SIGKILLed Fast DDS participant leaves files in /dev/shm
-            fastdds = shutil.which('fastdds', path=self.env.get('PATH'))
-            if fastdds:
-                subprocess.run([fastdds, 'shm', 'clean'], env=self.env, capture_output=True,
-                               timeout=30, check=False)
-
-
 def cpu_seconds(pid: int) -> float | None:
     """User + system CPU time of a process so far (Linux /proc), or None."""
     try:
@@ -192,16 +140,10 @@ def read_profile(path: Path) -> dict:
     return json.loads(path.read_text())
 
 
-_LOG_LINE = re.compile(r'\[(?:INFO|WARN|ERROR|DEBUG)\] \[(\d+\.\d+)\] \[[^\]]+\]: (.*)')
-
-
 def log_time(path: Path, text: str) -> float | None:
     """Wall time (s since the epoch) of the first log line of ``path`` containing text."""
-    for line in path.read_text(errors='replace').splitlines():
-        match = _LOG_LINE.search(line)
-        if match and text in match.group(2):
-            return float(match.group(1))
-    return None
+    events = LogFile(path.stem, path).events(text)
+    return events[0][0] if events else None
 
 
 # --- 1. controller processing with the real plant ---------------------------------------
@@ -214,15 +156,16 @@ def bench_processing(cfg: dict, procs: Processes, work: Path) -> tuple[dict, dic
             tag = f'processing_{executor}_{round_index}'
             profile = work / f'{tag}.json'
             env = {**procs.env, 'ANAT_EXECUTOR': executor}
-            controller = procs.start(node_command('controller', f'profile_output:={profile}'),
-                                     f'{tag}_controller.log', env=env)
-            plant = procs.start(node_command('plant', 'clock:=realtime', 'rate_hz:=100.0',
-                                             f'duration_s:={cfg["processing_s"]}'),
-                                f'{tag}_plant.log')
-            code = procs.wait(plant, timeout_s=cfg['processing_s'] + 60)
-            procs.stop(controller)
+            controller = procs.start(f'{tag}_controller',
+                                     node_command('controller', f'profile_output:={profile}'),
+                                     env=env)
+            plant = procs.start(f'{tag}_plant',
+                                node_command('plant', 'clock:=realtime', 'rate_hz:=100.0',
+                                             f'duration_s:={cfg["processing_s"]}'))
+            code = plant.wait_exit(timeout_s=cfg['processing_s'] + 60)
+            controller.stop(timeout_s=STOP_TIMEOUT_S)
             if code != 0:
-                raise RuntimeError(f'plant exited with {code} (see {procs.logs / tag}*)')
+                raise RuntimeError(f'plant exited with {code} (see {procs.directory / tag}*)')
             data = read_profile(profile)
             values = data['processing_us'][WARMUP_STATES:]
             samples[executor].extend(values)
@@ -234,13 +177,13 @@ def bench_processing(cfg: dict, procs: Processes, work: Path) -> tuple[dict, dic
     inprocess = {}
     for rate in (100, 1000):
         out = work / f'inprocess_{rate}.json'
-        process = procs.start([sys.executable, str(Path(__file__).resolve()), 'inprocess',
+        process = procs.start(f'inprocess_{rate}',
+                              [sys.executable, str(Path(__file__).resolve()), 'inprocess',
                                '--rate', str(rate), '--states',
-                               str(round(cfg['inprocess_s'] * rate)), '--out', str(out)],
-                              f'inprocess_{rate}.log')
-        code = procs.wait(process, timeout_s=cfg['inprocess_s'] + 60)
+                               str(round(cfg['inprocess_s'] * rate)), '--out', str(out)])
+        code = process.wait_exit(timeout_s=cfg['inprocess_s'] + 60)
         if code != 0:
-            raise RuntimeError(f'inprocess run exited with {code} (see {procs.logs})')
+            raise RuntimeError(f'inprocess run exited with {code} (see {procs.directory})')
         inprocess[rate] = json.loads(out.read_text())['processing_us'][WARMUP_STATES:]
         print(f'  in process, no DDS, {rate:>4} Hz: median '
               f'{np.median(inprocess[rate]):.1f} µs', flush=True)
@@ -466,13 +409,14 @@ def run_probe(rate: float, duration: float, executor: str, procs: Processes, wor
               tag: str) -> dict:
     profile = work / f'{tag}_profile.json'
     env = {**procs.env, 'ANAT_EXECUTOR': executor}
-    controller = procs.start(node_command('controller', 'state_timeout_s:=0.0',
-                                          f'profile_output:={profile}'),
-                             f'{tag}_controller.log', env=env)
+    controller = procs.start(f'{tag}_controller',
+                             node_command('controller', 'state_timeout_s:=0.0',
+                                          f'profile_output:={profile}'), env=env)
     result_path = work / f'{tag}_probe.json'
-    probe = procs.start([sys.executable, str(Path(__file__).resolve()), 'probe', '--rate',
+    probe = procs.start(f'{tag}_probe',
+                        [sys.executable, str(Path(__file__).resolve()), 'probe', '--rate',
                          str(rate), '--duration', str(duration), '--out', str(result_path)],
-                        f'{tag}_probe.log', stdout=subprocess.PIPE)
+                        stdout=subprocess.PIPE)
     cpu = {}
     try:
         for line in probe.stdout:
@@ -480,11 +424,11 @@ def run_probe(rate: float, duration: float, executor: str, procs: Processes, wor
                 cpu['start'] = (time.monotonic(), cpu_seconds(controller.pid))
             elif line.strip() == 'sent':
                 cpu['end'] = (time.monotonic(), cpu_seconds(controller.pid))
-        code = procs.wait(probe, timeout_s=60)
+        code = probe.wait_exit(timeout_s=60)
     finally:
-        procs.stop(controller)
+        controller.stop(timeout_s=STOP_TIMEOUT_S)
     if code != 0 or not result_path.is_file():
-        raise RuntimeError(f'probe exited with {code} (see {procs.logs / tag}_probe.log)')
+        raise RuntimeError(f'probe exited with {code} (see {probe.log_path})')
     result = probe_latencies(json.loads(result_path.read_text()))
     profile_data = read_profile(profile)
     result['processing_us'] = profile_data['processing_us'][WARMUP_STATES:]
@@ -618,9 +562,9 @@ class FirstStateWatcher:
         self._rclpy.try_shutdown(context=self.context)
 
 
-def _watch(watcher: FirstStateWatcher, process: subprocess.Popen, timeout_s: float) -> float:
+def _watch(watcher: FirstStateWatcher, process: Process, timeout_s: float) -> float:
     started = time.monotonic()
-    while process.poll() is None:
+    while process.alive():
         if time.monotonic() - started > timeout_s:
             raise RuntimeError(f'{process.args[:4]} still running after {timeout_s:g} s')
         watcher.spin()
@@ -668,13 +612,13 @@ def bench_lockstep(cfg: dict, procs: Processes, work: Path) -> tuple[dict, dict]
             # Timed from the bag: the recorder stamps each state with its receive time.
             out = work / f'bringup_{round_index}'
             watcher.arm(gate=False)
-            bringup = procs.start([sys.executable, '-m', 'anat_control.bringup', '--lockstep',
-                                   '--duration', str(duration), '--out', str(out)],
-                                  f'bringup_{round_index}.log')
+            bringup = procs.start(f'bringup_{round_index}',
+                                  [sys.executable, '-m', 'anat_control.bringup', '--lockstep',
+                                   '--duration', str(duration), '--out', str(out)])
             total = _watch(watcher, bringup, timeout_s=duration + 120)
             if bringup.returncode != 0:
                 raise RuntimeError(f'bringup exited with {bringup.returncode} '
-                                   f'(see {procs.logs}/bringup_{round_index}.log)')
+                                   f'(see {bringup.log_path})')
             plant_log = out / 'logs' / 'plant.log'
             r = _bag_speed(out / 'bag')
             watched = _watched_speed(watcher, plant_log, duration)
@@ -689,18 +633,19 @@ def bench_lockstep(cfg: dict, procs: Processes, work: Path) -> tuple[dict, dict]
 
             # plant + controller alone; the watcher gates the start (start_subscribers 2)
             tag = f'lockstep_alone_{round_index}'
-            controller = procs.start(node_command('controller', 'state_timeout_s:=0.0',
-                                                  'state_qos:=reliable', 'lockstep:=true'),
-                                     f'{tag}_controller.log')
+            controller = procs.start(f'{tag}_controller',
+                                     node_command('controller', 'state_timeout_s:=0.0',
+                                                  'state_qos:=reliable', 'lockstep:=true'))
             watcher.arm(gate=True)
-            plant = procs.start(node_command('plant', 'clock:=lockstep',
+            plant = procs.start(f'{tag}_plant',
+                                node_command('plant', 'clock:=lockstep',
                                              f'duration_s:={duration}',
-                                             'start_subscribers:=2'), f'{tag}_plant.log')
+                                             'start_subscribers:=2'))
             try:
                 total = _watch(watcher, plant, timeout_s=duration + 120)
             finally:
-                procs.stop(controller)
-            plant_log = procs.logs / f'{tag}_plant.log'
+                controller.stop(timeout_s=STOP_TIMEOUT_S)
+            plant_log = plant.log_path
             if plant.returncode != 0:
                 raise RuntimeError(f'plant exited with {plant.returncode} (see {plant_log})')
             r = _watched_speed(watcher, plant_log, duration)
@@ -916,7 +861,7 @@ def main(argv=None) -> int:
     logs = work / 'logs'
     logs.mkdir()
     env = ros_environment(work)
-    procs = Processes(env, logs)
+    procs = Processes(env, logs, cwd=REPO)
     figures, checks = {}, {}
     try:
         print(f'work directory {work}, ROS_DOMAIN_ID {env["ROS_DOMAIN_ID"]}', flush=True)
@@ -933,7 +878,7 @@ def main(argv=None) -> int:
         f, checks['bag'] = bench_bag(cfg, work)
         figures.update(f)
     finally:
-        procs.close()
+        procs.close(timeout_s=5.0)
         if not args.keep:
             shutil.rmtree(work, ignore_errors=True)
 

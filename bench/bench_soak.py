@@ -60,8 +60,6 @@ import os
 from pathlib import Path
 import re
 import shutil
-import signal
-import subprocess
 import sys
 import tempfile
 import time
@@ -79,6 +77,7 @@ import numpy as np
 import yaml
 
 from anat_control.tools.domains import claim_domain_id, release_domain_id
+from anat_control.tools.processes import Process, Processes
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
@@ -117,34 +116,6 @@ TABLE = {'columns': (('value', 11), ('n', 8)), 'name_width': 40, 'unit_width': 8
 
 
 # --- processes --------------------------------------------------------------------------
-
-class NodeProcess:
-    """One node process: started here, stopped here by its PID (SIGINT, then SIGKILL)."""
-
-    def __init__(self, name: str, command: list[str], env: dict, log: Path):
-        self.name, self.log = name, log
-        with open(log, 'w') as handle:
-            self.process = subprocess.Popen(command, cwd=REPO, env=env, stdout=handle,
-                                            stderr=subprocess.STDOUT, text=True)
-        self.killed = False
-
-    def running(self) -> bool:
-        return self.process.poll() is None
-
-    def stop(self, timeout_s: float = STOP_TIMEOUT_S) -> int:
-        if self.running():
-            self.process.send_signal(signal.SIGINT)
-            try:
-                self.process.wait(timeout_s)
-            except subprocess.TimeoutExpired:
-                self.process.kill()
-                self.process.wait()
-                self.killed = True
-        return self.process.returncode
-
-    def text(self) -> str:
-        return self.log.read_text(errors='replace')
-
 
 def rss_mb(pid: int) -> float | None:
     """Resident set size (VmRSS) of a process in MB (1e6 bytes), or None once it is gone."""
@@ -272,17 +243,18 @@ class Soak:
         self.logs.mkdir(parents=True, exist_ok=True)
         self.domain = claim_domain_id()
         self.env = node_env(self.domain, work)
-        self.nodes: dict[str, NodeProcess] = {}
+        self.procs = Processes(self.env, self.logs, cwd=REPO)
+        self.nodes: dict[str, Process] = {}
         self.samples: list[dict] = []
 
     def start(self, name: str, command: list[str]):
-        self.nodes[name] = NodeProcess(name, command, self.env, self.logs / f'{name}.log')
+        self.nodes[name] = self.procs.start(name, command)
 
     def failure(self) -> str | None:
         for node in self.nodes.values():
-            code = node.process.poll()
+            code = node.returncode
             if code is not None and not (node.name == 'plant' and code == 0):
-                return f'{node.name} exited with {code} (see {node.log})'
+                return f'{node.name} exited with {code} (see {node.log_path})'
         return None
 
     def wait_until_listening(self):
@@ -313,9 +285,9 @@ class Soak:
         entry = {'t_s': now - t0, 'load1': os.getloadavg()[0], 'rss_mb': {}, 'cpu_s': {},
                  'machine_busy_cpus': None, '_jiffies': (busy, total)}
         for name, node in self.nodes.items():
-            alive = node.running()
-            entry['rss_mb'][name] = rss_mb(node.process.pid) if alive else None
-            entry['cpu_s'][name] = cpu_seconds(node.process.pid) if alive else None
+            alive = node.alive()
+            entry['rss_mb'][name] = rss_mb(node.pid) if alive else None
+            entry['cpu_s'][name] = cpu_seconds(node.pid) if alive else None
         if previous is not None:
             db, dt = busy - previous['_jiffies'][0], total - previous['_jiffies'][1]
             entry['machine_busy_cpus'] = (os.cpu_count() or 1) * db / dt if dt > 0 else None
@@ -335,7 +307,7 @@ class Soak:
         deadline = time.monotonic() + self.duration_s + START_TIMEOUT_S + 60.0
         next_sample = time.monotonic() + FIRST_SAMPLE_S  # the plant has loaded by then
         previous = None
-        while plant.running():
+        while plant.alive():
             failure = self.failure()
             if failure:
                 raise RuntimeError(failure)
@@ -353,22 +325,16 @@ class Soak:
                       + (f'; machine busy {busy:.2f} CPUs' if busy is not None else ''),
                       flush=True)
             time.sleep(0.2)
-        if plant.process.returncode != 0:
-            raise RuntimeError(f'the plant exited with {plant.process.returncode} '
-                               f'(see {plant.log})')
+        if plant.returncode != 0:
+            raise RuntimeError(f'the plant exited with {plant.returncode} '
+                               f'(see {plant.log_path})')
         self.samples.append(self.sample(t0, previous))  # the others, before they stop
         for name in ('controller', 'echo', 'recorder'):  # the recorder last: it sees all
-            self.nodes[name].stop()
+            self.nodes[name].stop(timeout_s=STOP_TIMEOUT_S)
         return t0
 
     def close(self):
-        for node in self.nodes.values():
-            node.stop(timeout_s=5.0)
-        if any(node.killed for node in self.nodes.values()):
-            fastdds = shutil.which('fastdds', path=self.env['PATH'])
-            if fastdds:  # a SIGKILLed participant leaves its files in /dev/shm
-                subprocess.run([fastdds, 'shm', 'clean'], capture_output=True, timeout=30,
-                               check=False)
+        self.procs.close(timeout_s=5.0)
         release_domain_id(self.domain)
 
 
@@ -395,7 +361,7 @@ def log_counts(soak: Soak) -> dict:
         'echo_answered': log_count(n['echo'].text(), r'answered (\d+) states', 'echo count'),
         'recorder_messages': log_count(n['recorder'].text(), r'closed, (\d+) messages',
                                        'bag summary'),
-        'killed': [name for name, node in n.items() if node.killed],
+        'killed': [name for name, node in n.items() if node.sigkilled],
         'warning_count': {name: len(lines) for name, lines in warnings.items()},
         'warnings': {name: lines[:10] for name, lines in warnings.items() if lines},
     }

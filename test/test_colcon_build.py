@@ -15,7 +15,7 @@ import shutil
 import subprocess
 import sys
 
-from support.ros_helpers import stop
+from anat_control.tools.processes import stop
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = 'anat_control'

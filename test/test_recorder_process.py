@@ -18,6 +18,7 @@ import support.ros_helpers as helpers
 import yaml
 
 from anat_control.bag.reader import read_bag
+from anat_control.tools.processes import clean_shared_memory, stop
 
 STARTUP_TIMEOUT_S = 20.0  # process start (~1 s) plus discovery (up to ~3 s), with margin
 
@@ -81,7 +82,7 @@ def test_records_every_message_and_closes_cleanly_on_sigint(ros_env, tmp_path):
         assert publisher.returncode == 0, publisher.stdout + publisher.stderr
         assert f'done {count}' in publisher.stdout
     finally:
-        code = helpers.stop(recorder, signal.SIGINT)
+        code = stop(recorder, signal.SIGINT)
     log = recorder.stdout.read()
     assert code == 0, log
     assert f'{count} messages (/joint_states: {count})' in log
@@ -114,9 +115,9 @@ def test_sigkill_loses_at_most_about_one_second(ros_env, tmp_path):
         published_at_kill = publisher.published
         recorder.wait(10)
     finally:
-        helpers.stop(recorder, signal.SIGKILL)
-        helpers.stop(publisher.process, signal.SIGINT)
-        helpers.clean_shared_memory(ros_env)
+        stop(recorder, signal.SIGKILL)
+        stop(publisher.process, signal.SIGINT)
+        clean_shared_memory(ros_env)
     assert recorder.returncode == -signal.SIGKILL
 
     contents = read_bag(output)
@@ -142,7 +143,7 @@ def test_refuses_to_overwrite_a_non_empty_directory(ros_env, tmp_path):
     except subprocess.TimeoutExpired:
         pytest.fail('recorder kept running with a non-empty output directory')
     finally:
-        helpers.stop(recorder, signal.SIGKILL)
+        stop(recorder, signal.SIGKILL)
     log = recorder.stdout.read()
     assert recorder.returncode == 2, log
     assert 'not empty' in log and 'refusing to overwrite' in log

@@ -18,9 +18,8 @@ import subprocess
 import sys
 import time
 
-from support.ros_helpers import clean_shared_memory, stop
-
 from anat_control.bag.reader import read_bag
+from anat_control.tools.processes import clean_shared_memory, stop
 from anat_control.topics import SIGNALS_TOPIC
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -30,7 +30,6 @@ import dataclasses
 import json
 import os
 from pathlib import Path
-import signal
 import subprocess
 import sys
 import textwrap
@@ -40,15 +39,17 @@ import numpy as np
 import pytest
 from support.netns import built_two_hosts, namespaces, shared_memory_crossings, two_hosts  # noqa: F401
 from support.processes import (
+    ROOT,
     RT_RMS_FACTOR,
     RT_RMS_SLACK,
     START_TIMEOUT_S,
     LogFile,
     Proc,
+    Processes,
     by_name,
-    clean_shared_memory,
     count_in_log,
     hold,
+    node_args,
     recorder_listens_to_controller,
     wait_until,
 )
@@ -89,33 +90,18 @@ PLANT_TIMEOUT = 'no command for'
 CONTROLLER_TIMEOUT = 'state timeout: no joint state for'
 
 
-class HostNodes:
+class HostNodes(Processes):
     """The test's processes, each in a host's namespace with that host's environment."""
 
     def __init__(self, hosts, env: dict, directory: Path):
+        super().__init__(env, directory, cwd=ROOT)
         self.hosts = hosts
-        self.env = env
-        self.directory = directory
-        self.procs: list[Proc] = []
 
     def node(self, name: str, host, module: str, *params: str) -> Proc:
         """``python -m anat_control.nodes.<module>`` with the arm file and ``-p`` params,
         inside ``host``."""
-        args = [sys.executable, '-m', f'anat_control.nodes.{module}', '--ros-args',
-                '--params-file', str(ARM_FILE)]
-        if module == 'controller':  # a managed node: activated at start here
-            params = ('autostart:=true', *params)
-        for param in params:
-            args += ['-p', param]
-        proc = Proc(name, host.wrap(args), self.hosts.env(self.env, host), self.directory)
-        self.procs.append(proc)
-        return proc
-
-    def close(self) -> None:
-        for proc in reversed(self.procs):
-            proc.stop(signal.SIGINT)
-        if any(proc.sigkilled for proc in self.procs):
-            clean_shared_memory(self.env)
+        return self.start(name, host.wrap(node_args(module, *params, config=ARM_FILE)),
+                          env=self.hosts.env(self.env, host))
 
 
 @dataclasses.dataclass

@@ -15,19 +15,23 @@ rclpy scripts written into ``tmp_path``. Node output (rclpy logs go to stderr) g
 """
 from __future__ import annotations
 
-import contextlib
 import json
-import os
 from pathlib import Path
 import re
-import shutil
 import signal
-import subprocess
 import sys
 import time
 
 import numpy as np
 import pytest
+
+from anat_control.tools.processes import (  # noqa: F401  (re-exported for the tests)
+    LogFile,
+    Process,
+    Processes,
+    ProcessTimeoutError,
+    clean_shared_memory,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIG = ROOT / 'config' / 'anat.yaml'
@@ -41,8 +45,6 @@ ALL_TOPICS = ('/joint_states', '/clock', *CONTROLLER_TOPICS)
 # 2-core machine that other jobs load too.
 START_TIMEOUT_S = 30.0
 EXACT = 1e-9  # rad (or N·m): "the same trajectory", as the lockstep design promises
-LOG_LINE = re.compile(r'^\[(?P<level>\w+)\] \[(?P<stamp>\d+\.\d+)\] \[(?P<node>[^\]]+)\]: '
-                      r'(?P<text>.*)$', re.M)
 
 # --- helper scripts (run as separate processes) ------------------------------------------
 PROBE_SCRIPT = r'''
@@ -200,62 +202,7 @@ main()
 
 
 # --- processes -------------------------------------------------------------------------
-class LogFile:
-    """A node's output file: its text, its tail, its rclpy log lines with their stamps."""
-
-    def __init__(self, name: str, log_path: Path):
-        self.name = name
-        self.log_path = log_path
-
-    def text(self) -> str:
-        return self.log_path.read_text(errors='replace')
-
-    def tail(self, lines: int = 25) -> str:
-        return f'--- {self.name} ({self.log_path}) ---\n' + '\n'.join(
-            self.text().splitlines()[-lines:])
-
-    def events(self, needle: str, since: float = 0.0) -> list[tuple[float, str]]:
-        """(wall stamp, text) of the rclpy log lines containing ``needle``, stamped ≥ since."""
-        return [(float(m['stamp']), m['text']) for m in LOG_LINE.finditer(self.text())
-                if needle in m['text'] and float(m['stamp']) >= since]
-
-
-class Proc(LogFile):
-    """One process of the test, in a session of its own, output into ``<dir>/<name>.log``."""
-
-    def __init__(self, name: str, args: list[str], env: dict, directory: Path):
-        super().__init__(name, directory / f'{name}.log')
-        self.args = args
-        with open(self.log_path, 'w') as log:
-            self.popen = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT, env=env,
-                                          cwd=ROOT, start_new_session=True)
-        self.sigkilled = False
-
-    def alive(self) -> bool:
-        return self.popen.poll() is None
-
-    def send(self, sig) -> None:
-        """Signal the process's group (only this process: it has a session of its own)."""
-        if self.alive():
-            if sig == signal.SIGKILL:
-                self.sigkilled = True
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(self.popen.pid, sig)
-
-    def wait_exit(self, timeout_s: float) -> int:
-        try:
-            return self.popen.wait(timeout_s)
-        except subprocess.TimeoutExpired:
-            pytest.fail(f'{self.name} did not exit within {timeout_s:g} s\n{self.tail()}')
-
-    def stop(self, sig=signal.SIGINT, timeout_s: float = 10.0) -> int:
-        """Send ``sig``, wait; SIGKILL the group if it does not exit in time. Exit code."""
-        self.send(sig)
-        try:
-            return self.popen.wait(timeout_s)
-        except subprocess.TimeoutExpired:
-            self.send(signal.SIGKILL)
-            return self.popen.wait(10.0)
+Proc = Process  # one process of a test (anat_control.tools.processes), in a session of its own
 
 
 class Probe:
@@ -284,30 +231,29 @@ class Probe:
         return any(r.get('matched') == topic for r in self.records())
 
 
-class Nodes:
-    """Starts the test's processes; :meth:`close` stops all of them (fixture finally)."""
+def node_args(module: str, *params: str, config: Path = CONFIG) -> list[str]:
+    """``python -m anat_control.nodes.<module>`` with config/anat.yaml (or ``config``) and
+    ``-p`` params. The controller is started with ``autostart:=true`` (a managed node
+    otherwise waits for its lifecycle services), unless ``params`` set it."""
+    args = [sys.executable, '-m', f'anat_control.nodes.{module}', '--ros-args',
+            '--params-file', str(config)]
+    if module == 'controller':
+        params = ('autostart:=true', *params)
+    for param in params:
+        args += ['-p', param]
+    return args
+
+
+class Nodes(Processes):
+    """Starts the test's processes (logs in ``directory``, run from the repository's root);
+    :meth:`close` stops all of them (the ``nodes`` fixture's finally)."""
 
     def __init__(self, env: dict, directory: Path):
-        self.env = env
-        self.directory = directory
-        self.procs: list[Proc] = []
-
-    def start(self, name: str, args: list[str]) -> Proc:
-        proc = Proc(name, args, self.env, self.directory)
-        self.procs.append(proc)
-        return proc
+        super().__init__(env, directory, cwd=ROOT)
 
     def node(self, name: str, module: str, *params: str, config: Path = CONFIG) -> Proc:
-        """``python -m anat_control.nodes.<module>`` with config/anat.yaml (or ``config``)
-        and ``-p`` params. The controller is started with ``autostart:=true`` (a managed
-        node otherwise waits for its lifecycle services), unless ``params`` set it."""
-        args = [sys.executable, '-m', f'anat_control.nodes.{module}', '--ros-args',
-                '--params-file', str(config)]
-        if module == 'controller':
-            params = ('autostart:=true', *params)
-        for param in params:
-            args += ['-p', param]
-        return self.start(name, args)
+        """A node of the package (:func:`node_args`)."""
+        return self.start(name, node_args(module, *params, config=config))
 
     def script(self, name: str, text: str, *args: str) -> Proc:
         path = self.directory / f'{name}.py'
@@ -317,21 +263,6 @@ class Nodes:
     def probe(self, name: str, *topics: str) -> Probe:
         out = self.directory / f'{name}.jsonl'
         return Probe(self.script(name, PROBE_SCRIPT, str(out), *topics), out)
-
-    def close(self) -> None:
-        for proc in reversed(self.procs):
-            proc.stop(signal.SIGINT)
-        if any(proc.sigkilled for proc in self.procs):
-            clean_shared_memory(self.env)
-
-
-def clean_shared_memory(env: dict) -> None:
-    """Remove what SIGKILLed processes left in /dev/shm (``fastdds shm clean``)."""
-    fastdds = shutil.which('fastdds', path=str(Path(sys.executable).parent)) or \
-        shutil.which('fastdds', path=env.get('PATH'))
-    if fastdds:
-        subprocess.run([fastdds, 'shm', 'clean'], env=env, capture_output=True, timeout=30,
-                       check=False)
 
 
 def wait_until(condition, timeout_s: float, what: str, watch=()):

@@ -11,9 +11,6 @@ from __future__ import annotations
 import argparse
 import os
 from pathlib import Path
-import shutil
-import signal
-import subprocess
 import sys
 import time
 
@@ -38,26 +35,6 @@ def recorder_command(output: Path, topics: list[str], flush_interval_s: float = 
     return [sys.executable, '-m', 'anat_control.nodes.recorder', '--ros-args',
             '-p', f'output:={output}', '-p', 'topics:=[' + ','.join(topics) + ']',
             '-p', f'flush_interval_s:={flush_interval_s}']
-
-
-def stop(process: subprocess.Popen, sig=signal.SIGINT, timeout_s: float = 10.0):
-    """Send ``sig`` and wait; SIGKILL if it does not exit in time. Returns the exit code."""
-    if process.poll() is None:
-        process.send_signal(sig)
-        try:
-            process.wait(timeout_s)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
-    return process.returncode
-
-
-def clean_shared_memory(env: dict) -> None:
-    """Remove the Fast DDS shared-memory files a SIGKILLed process leaves in /dev/shm."""
-    fastdds = shutil.which('fastdds', path=env.get('PATH'))
-    if fastdds:
-        subprocess.run([fastdds, 'shm', 'clean'], env=env, capture_output=True, timeout=30,
-                       check=False)
 
 
 def _publish(count: int, rate_hz: float, topic: str, match_timeout_s: float) -> int:
