@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 from pathlib import Path
 import sys
 import tempfile
@@ -37,6 +36,7 @@ from anat_control.analysis import figures  # noqa: E402
 from anat_control.analysis.metrics import compute  # noqa: E402
 from anat_control.arms import load_arm, model_path  # noqa: E402
 from anat_control.configuration import arm_file, offline_run  # noqa: E402
+from anat_control.json_values import to_json  # noqa: E402
 from anat_control.laws import LawSettings  # noqa: E402
 from anat_control.sim.scenario import get_scenario  # noqa: E402
 from anat_control.sim.simulate import reference_of, simulate  # noqa: E402
@@ -126,17 +126,6 @@ def verdict(pair: dict) -> dict:
                                           strict=True))
     return {'rms_max': rms, 'tv_ratio_max': ratio,
             'passes': bool(rms <= RMS_LIMIT and ratio is not None and ratio <= TV_RATIO_LIMIT)}
-
-
-def _finite(value):
-    """JSON-ready: inf and NaN (no effort limit, a diverged run) become None, recursively."""
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_finite(v) for v in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 def _strip(pair: dict) -> dict:
@@ -471,7 +460,7 @@ def main(argv=None) -> int:
     if args.part in ('rule', 'all'):
         write_json(RESULTS / 'tuning_rule.json', {**meta, 'rule': study_rule()})
     if args.part in ('arms', 'all'):
-        write_json(RESULTS / 'tuning_arms.json', {**meta, 'arms': _finite(study_arms())})
+        write_json(RESULTS / 'tuning_arms.json', {**meta, 'arms': to_json(study_arms())})
     if args.part == 'table':  # docs/tuning.md's results table, from the JSON
         rules = json.loads((RESULTS / 'tuning_rule.json').read_text())['rule']
         sys.stdout.write(markdown_table(

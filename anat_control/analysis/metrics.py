@@ -11,11 +11,11 @@ and the spectrum is taken after resampling onto a uniform grid.
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np
 
+from ..json_values import finite_or_none, to_json
 from .trace import Trace
 
 # Per-joint keys of :func:`compute`, in table order, with the short headers of format_table.
@@ -88,15 +88,15 @@ def compute(trace: Trace, settle_time: float = 5.0, band: float = 1e-2,
     t_after, window = t[after], t[after][-1] - t[after][0]
 
     result = {
-        'rms_after': [_float(np.sqrt(_time_mean(abs_eps[after, i] ** 2, t_after)))
+        'rms_after': [finite_or_none(np.sqrt(_time_mean(abs_eps[after, i] ** 2, t_after)))
                       for i in range(n)],
-        'max_after': [_float(np.max(abs_eps[after, i])) for i in range(n)],
+        'max_after': [finite_or_none(np.max(abs_eps[after, i])) for i in range(n)],
         'convergence_time_s': [_convergence_time(t, abs_eps[:, i], band) for i in range(n)],
-        'torque_tv_per_s': [_float(np.sum(np.abs(np.diff(tau[after, i]))) / window)
+        'torque_tv_per_s': [finite_or_none(np.sum(np.abs(np.diff(tau[after, i]))) / window)
                             for i in range(n)],
         'hf_power_share': [_hf_power_share(t_after, tau[after, i], hf_cutoff_hz)
                            for i in range(n)],
-        'peak_torque': [_float(np.nanmax(np.abs(tau[:, i]))) for i in range(n)],
+        'peak_torque': [finite_or_none(np.nanmax(np.abs(tau[:, i]))) for i in range(n)],
     }
     result.update(_reaching(t, np.asarray(trace.S, dtype=float), switching_gain))
     result.update({
@@ -112,12 +112,6 @@ def compute(trace: Trace, settle_time: float = 5.0, band: float = 1e-2,
         'settings': trace.settings,
     })
     return result
-
-
-def _float(x) -> float | None:
-    """A JSON-ready float: NaN and inf become None."""
-    x = float(x)
-    return x if math.isfinite(x) else None
 
 
 def _time_mean(values: np.ndarray, t: np.ndarray) -> float:
@@ -168,7 +162,7 @@ def _reaching(t: np.ndarray, S: np.ndarray, switching_gain) -> dict:
         hits = np.flatnonzero((signs == 0) | (signs != signs[0]))
         times.append(float(t[finite][hits[0]]) if hits.size else None)
         s0.append(float(abs(column[0])))
-        bounds.append(None if gains is None else _float(abs(column[0]) / gains[i]))
+        bounds.append(None if gains is None else finite_or_none(abs(column[0]) / gains[i]))
     return {'reaching_time_s': times, 'reaching_bound_s': bounds, 's0': s0}
 
 
@@ -250,23 +244,7 @@ def write_json(path, results: dict[str, dict], extra: dict | None = None) -> Pat
         raise ValueError(f'extra keys {sorted(clash)} collide with law names')
     path = Path(path)
     with path.open('w') as f:
-        json.dump(to_jsonable({**results, **extra}), f, indent=2, allow_nan=False)
+        json.dump(to_json({**results, **extra}), f, indent=2, allow_nan=False)
         f.write('\n')
     return path
 
-
-def to_jsonable(value):
-    """Recursively turn numpy values, tuples and paths into plain JSON types (NaN → None)."""
-    if isinstance(value, dict):
-        return {str(k): to_jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple, np.ndarray)):
-        return [to_jsonable(v) for v in value]
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        return _float(value)
-    if isinstance(value, Path):
-        return str(value)
-    return value

@@ -23,6 +23,7 @@ import math
 
 import numpy as np
 
+from ..json_values import inf_from_none
 from ..params import Param
 from ..settings import check_known_keys
 from . import tde
@@ -64,8 +65,7 @@ class _LawSettingsMethods:
         check_known_keys(cls, values, 'law setting')
         limits = values.get('effort_limits', math.inf)
         if limits is None or isinstance(limits, list):  # JSON writes inf as null
-            values = {**values, 'effort_limits': math.inf if limits is None else
-                      [math.inf if v is None else v for v in limits]}
+            values = {**values, 'effort_limits': inf_from_none(limits)}
         return cls(**values)
 
     def to_dict(self) -> dict:

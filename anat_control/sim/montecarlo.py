@@ -42,6 +42,7 @@ import numpy as np
 from ..arms import anat3, disturbance
 from ..arms.anat3 import MAX_STEP, Anat3Arm, rk4_hold_unrolled
 from ..arms.base import ArmPerturbation, per_joint_array
+from ..json_values import inf_from_none, to_json
 from ..laws import LawError, LawSettings, get_law, tde
 from ..laws.tde import MAX_DELAY_SAMPLES
 from ..reference import QuinticMove, Sinusoid
@@ -267,19 +268,15 @@ class RunMetrics:
 
     def to_dict(self) -> dict:
         """Plain lists (inf written as None, as JSON has no infinity) and the settle time."""
-        def plain(array):
-            return [[float(v) if math.isfinite(v) else None for v in row] for row in array]
-        values = {name: plain(getattr(self, name)) for name in self.ARRAYS}
+        values = {name: to_json(getattr(self, name)) for name in self.ARRAYS}
         values['finite'] = [bool(v) for v in self.finite]
         values['settle_time_s'] = float(self.settle_time_s)
         return values
 
     @classmethod
     def from_dict(cls, values: dict) -> RunMetrics:
-        def array(rows):
-            return np.array([[math.inf if v is None else v for v in row] for row in rows],
-                            dtype=float)
-        return cls(**{name: array(values[name]) for name in cls.ARRAYS},
+        return cls(**{name: np.array(inf_from_none(values[name]), dtype=float)
+                      for name in cls.ARRAYS},
                    finite=np.array(values['finite'], dtype=bool),
                    settle_time_s=float(values['settle_time_s']))
 

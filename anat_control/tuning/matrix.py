@@ -22,6 +22,7 @@ import numpy as np
 
 from ..arms import load_arm
 from ..arms.base import ArmPerturbation
+from ..json_values import finite_or_none
 from ..laws import LawError, LawSettings
 from ..reference.trajectory import TrajectoryGoal, waypoints_reference
 from ..sim.scenario import Scenario
@@ -214,8 +215,7 @@ def run_cell(cell: Cell) -> dict:
         ok = rms <= TRACK_LIMIT
     result['passed'] = bool(ok and finite and not result['pinned'] and not ended_early)
     result['seconds'] = time.perf_counter() - started
-    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
-            for k, v in result.items()}
+    return {k: finite_or_none(v) if isinstance(v, float) else v for k, v in result.items()}
 
 
 def run_cells(task: list[Cell]) -> list[dict]:

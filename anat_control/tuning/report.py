@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..json_values import finite_or_none, to_json
 from .rule import (
     admissible_joint_range,
     admissible_scale,
@@ -29,11 +30,6 @@ from .rule import (
     scale_range,
     tde_gains,
 )
-
-
-def _finite_or_none(value):
-    value = float(value)
-    return value if math.isfinite(value) else None
 
 
 def workspace_rule(arm, m_bars: dict, path: np.ndarray, shape: np.ndarray,
@@ -85,7 +81,7 @@ def workspace_rule(arm, m_bars: dict, path: np.ndarray, shape: np.ndarray,
     out['joint_ranges_of'] = labels
     for label in labels:
         out['m_bar'][label]['joint_ranges'] = [
-            [_finite_or_none(v) for v in admissible_joint_range(masses, m_bars[label], j)]
+            [finite_or_none(v) for v in admissible_joint_range(masses, m_bars[label], j)]
             for j in range(len(shape))]
     out['admissible_scale'] = list(admissible_scale(masses, shape))
     first = next(iter(m_bars))
@@ -322,23 +318,5 @@ def markdown(report: dict) -> str:
 
 
 def write_json(path: Path, data: dict) -> Path:
-    def default(value):
-        if isinstance(value, np.ndarray):
-            return value.tolist()
-        if isinstance(value, (np.floating, np.integer, np.bool_)):
-            return value.item()
-        raise TypeError(f'not JSON serialisable: {type(value).__name__}')
-
-    def clean(value):
-        if isinstance(value, float) and not math.isfinite(value):
-            return None
-        if isinstance(value, dict):
-            return {k: clean(v) for k, v in value.items()}
-        if isinstance(value, (list, tuple)):
-            return [clean(v) for v in value]
-        if isinstance(value, np.ndarray):
-            return clean(value.tolist())
-        return value
-
-    path.write_text(json.dumps(clean(data), indent=1, default=default) + '\n')
+    path.write_text(json.dumps(to_json(data), indent=1, allow_nan=False) + '\n')
     return path

@@ -45,6 +45,7 @@ import numpy as np
 from ..analysis import metrics as run_metrics
 from ..analysis.trace import Trace
 from ..arms import SHIPPED_MODELS, model_path
+from ..json_values import finite_or_none, inf_from_none, to_json
 from ..laws import LawError, LawSettings
 from ..laws.computed_torque import ComputedTorqueSettings, make_computed_torque
 from ..sim.montecarlo import RunMetrics, RunSpec, run_specs, scenario_of
@@ -202,8 +203,7 @@ def run_computed_torque(scenario: Scenario, settings: ComputedTorqueSettings | N
         values = run_metrics.compute(trace, settle_time=settle_time_s) if ok else None
         for name, key in zip(RunMetrics.ARRAYS, ('rms_after', 'max_after', 'torque_tv_per_s',
                                                  'peak_torque'), strict=True):
-            rows[name].append([math.inf if values is None or v is None else v
-                               for v in (values[key] if values else [None] * n)])
+            rows[name].append(inf_from_none(values[key]) if values else [math.inf] * n)
         finite.append(ok)
     return RunMetrics(**{name: np.array(value, dtype=float).reshape(len(finite), n)
                          for name, value in rows.items()},
@@ -326,8 +326,8 @@ def robustness_maps(arm: str = 'anat3', budget: Budget | str = 'small', engine=N
                      'seed': spec.seed, 'finite': bool(result.finite[r])}
             for key in ('rms_after', 'max_abs_after', 'tv_per_s', 'peak_torque'):
                 row = np.asarray(getattr(result, key)[r], dtype=float)
-                entry[key] = [_json_float(v) for v in row]
-                entry[f'{key}_worst'] = _json_float(np.max(row)) if entry['finite'] else None
+                entry[key] = [finite_or_none(v) for v in row]
+                entry[f'{key}_worst'] = finite_or_none(np.max(row)) if entry['finite'] else None
             cells.append(entry)
     return {
         'arm': arm,
@@ -340,9 +340,9 @@ def robustness_maps(arm: str = 'anat3', budget: Budget | str = 'small', engine=N
         'maps': [{'name': name, 'x': x, 'y': y} for name, x, y in maps],
         'laws': {law: (f'{LAW_LABELS[law]} (model {100 * model_error:+g} %)' if law == 'ct'
                        else LAW_LABELS[law]) for law in laws},
-        'settings': {'scenario': _jsonable(scenario.to_dict()),
-                     'law_settings': _jsonable(base.to_dict()),
-                     'computed_torque': _jsonable(ct_settings.to_dict()),
+        'settings': {'scenario': to_json(scenario.to_dict()),
+                     'law_settings': to_json(base.to_dict()),
+                     'computed_torque': to_json(ct_settings.to_dict()),
                      'noise_std_at_1': [NOISE_Q_STD, NOISE_DQ_STD],
                      'friction_at_1': {'viscous': list(ROBUST_VISCOUS),
                                        'coulomb': list(ROBUST_COULOMB)},
@@ -352,26 +352,6 @@ def robustness_maps(arm: str = 'anat3', budget: Budget | str = 'small', engine=N
         'workers': int(getattr(engine, 'workers', 1)),
         'cells': cells,
     }
-
-
-def _json_float(value) -> float | None:
-    value = float(value)
-    return value if math.isfinite(value) else None
-
-
-def _jsonable(value):
-    """Plain JSON values: non-finite floats become None (JSON has no inf), tuples lists."""
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple, np.ndarray)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, (float, np.floating)):
-        return _json_float(value)
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, np.bool_):
-        return bool(value)
-    return value
 
 
 def grid(result: dict, map_name: str, law: str, metric: str) -> tuple[list, list, np.ndarray]:
