@@ -3,102 +3,38 @@
 A thin shell on :class:`anat_control.control.core.ControllerCore`, which makes every decision
 (stamps, starts and restarts, stale states, timeouts, the reference, trajectory goals and
 their outcomes, settings); this node turns messages into plain numbers and the core's answers
-into messages.
+into messages. What it does is described in docs/ros.md ("controller"; late, queued and
+missing states: "Late, queued and missing states") and in the README ("Driving a real arm");
+its parameters are :data:`anat_control.configuration.CONTROLLER_PARAMETERS`
+(docs/parameters.md).
 
-A managed (lifecycle) node, as ros2_control's controllers are: started, it is
-*unconfigured* and publishes no command until its standard lifecycle services
-(``~/change_state``, ``~/get_state``; ``ros2 lifecycle set /anat_controller configure``, or
-``python -m anat_control.lifecycle``) take it through
-
-* ``configure``: the parameters as they are now are checked (a bad one: the transition fails,
-  naming it, and the node stays unconfigured), the core, the topics and the timer are made and
-  the settings published;
-* ``activate``: states are answered from the next one, which starts the law bumplessly (after
-  a deactivation: holding the measured pose);
-* ``deactivate``: one zero-effort command (if it was commanding), then none; a running
-  trajectory is aborted;
-* ``cleanup`` (back to unconfigured: topics destroyed) and ``shutdown``.
-
+A managed (lifecycle) node: *unconfigured* at start; ``configure`` checks the parameters and
+makes the core, the topics and the timer; ``activate`` answers states from the next one;
+``deactivate`` sends one zero-effort command and stops; ``cleanup``, ``shutdown``.
 ``autostart: true`` configures and activates at start (a bad parameter then exits with code
-2, as every node of the package does); bringup activates it through the services. Every
-parameter is still declared and checked at start, so a value no configure could accept is
-refused at once.
+2, as every node of the package does).
 
-Subscribes
+Subscribes: ``joint_states`` (sensor_msgs/JointState, best effort, so reliable and best-effort
+publishers both match; any order, extra joints ignored; ``effort``, when given, is what the
+law starts from), ``~/joint_trajectory`` (trajectory_msgs/JointTrajectory, reliable, depth 10:
+the goals of ``reference: trajectory``).
 
-* ``joint_states`` (sensor_msgs/JointState, any order, extra joints ignored; reliable or
-  best-effort publishers both match the default best-effort subscription; ``effort``, when
-  given, is the measured effort the law starts from: bumpless start);
-* ``~/joint_trajectory`` (trajectory_msgs/JointTrajectory, reliable, depth 10; JTC's topic):
-  the goals of ``reference: trajectory``. ``header.stamp`` 0 = start now, else the start on
-  the state-stamp clock; ``time_from_start`` of each point in seconds; ``header.frame_id`` is
-  echoed as the client id of the goal's statuses.
+Publishes, stamped with the state they answer: ``effort_controller/commands``
+(std_msgs/Float64MultiArray, one effort per joint in the order of ``joints``),
+``~/reference`` (sensor_msgs/JointState: q_d, q̇_d, q̈_d), ``~/signals`` (sensor_msgs/JointState:
+``tau/<joint>``, ``eps/<joint>``, ``sigma/<joint>``, ``S/<joint>``, ``h_hat/<joint>``),
+``~/controller_state`` (control_msgs/JointTrajectoryControllerState); when something is
+decided, ``~/trajectory_status`` (diagnostic_msgs/DiagnosticStatus, one per goal outcome) and
+``~/settings`` (std_msgs/String, latched JSON of ``ControllerCore.settings()``); whatever the
+lifecycle state, ``/diagnostics``
+(:class:`~anat_control.control.diagnostics.ControllerDiagnostics`).
 
-Publishes, stamped with the stamp of the state they answer:
+Serves (from configure on): ``~/follow_joint_trajectory``
+(control_msgs/action/FollowJointTrajectory, :mod:`anat_control.nodes.trajectory_action`) and
+``~/query_state`` (control_msgs/srv/QueryTrajectoryState).
 
-* ``effort_controller/commands`` (std_msgs/Float64MultiArray, one effort per joint in the
-  order of ``joints``: the ros2_control forward effort controller convention);
-* ``~/reference`` (sensor_msgs/JointState): position q_d, velocity q̇_d, effort q̈_d;
-* ``~/signals`` (sensor_msgs/JointState): ``position`` holds, for names ``tau/<joint>``,
-  ``eps/<joint>``, ``sigma/<joint>``, ``S/<joint>``, ``h_hat/<joint>``, the torque sent, ε,
-  σ (eq. 4), S (eq. 9) and the TDE estimate Ĥ (eq. 15);
-* ``~/controller_state`` (control_msgs/JointTrajectoryControllerState, JTC's): ``joint_names``
-  = the joints; ``reference`` q_d, q̇_d, q̈_d; ``feedback`` q, q̇; ``error`` q_d − q, q̇_d − q̇
-  (JTC's sign; the law's ε of eq. (4) is q − q_d); ``output`` effort = the torque sent;
-  ``speed_scaling_factor`` 1.0;
-
-and, when something is decided,
-
-* ``~/trajectory_status`` (diagnostic_msgs/DiagnosticStatus, reliable, volatile, depth 100):
-  one message per goal outcome (accepted, refused, succeeded, aborted, replaced):
-  ``name`` ``anat_controller/trajectory``, ``level`` OK (accepted, succeeded), WARN
-  (replaced), ERROR (refused, aborted), ``message`` ``'<outcome>: <reason>'``,
-  ``hardware_id`` the goal's ``header.frame_id`` (a client sets a unique token to pick out
-  its own goal's outcome), ``values`` goal_id, outcome, reason, client_id, goal_stamp_ns
-  (the goal's header.stamp, ns), stamp_ns (the state stamp when decided);
-* ``~/settings`` (std_msgs/String, reliable, transient local, depth 1: latched): JSON of
-  ``ControllerCore.settings()`` (law and every gain, M̄, limits, reference mode, trajectory
-  limits and tolerances, timeouts), at start and after every accepted parameter change.
-
-Serves (from configure on)
-
-* ``~/follow_joint_trajectory`` (control_msgs/action/FollowJointTrajectory, JTC's action, what
-  MoveIt sends its goals to): :mod:`anat_control.nodes.trajectory_action`;
-* ``~/query_state`` (control_msgs/srv/QueryTrajectoryState): the desired state of the running
-  trajectory at a time on the state-stamp clock; ``success`` false when none runs;
-
-and, whatever the lifecycle state, ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, every
-``diagnostics_period_s``, 1 s by default): one status ``anat_controller`` with the lifecycle
-state, the rates of states received and answered, the states refused by reason, the state
-timeouts, the age of the last command, the oldest state age, the largest tracking error per
-joint and the trajectory's state (:class:`~anat_control.control.diagnostics.ControllerDiagnostics`
-says what sets WARN and ERROR).
-
-Real time and lockstep. In real time (``lockstep: false``) the callback takes every state
-waiting in the queue (:func:`~anat_control.nodes.runtime.take_waiting`) and the core answers
-the newest only (``ControllerCore.on_states``): after a stall or a cut link the states
-queued meanwhile are never answered one by one, those older than ``max_state_age_s`` are
-refused as stale (the law then restarts from the measured effort), the others as
-superseded. With ``lockstep: true`` (a lockstep plant: bringup --lockstep sets it) every state
-is answered, in order, and no age is measured, so the run is the offline simulator's.
-
-Time comes from the header stamps (the core's ``law_time``), not from this node's clock. A
-state the core refuses (NaN, wrong lengths, missing or duplicate names, a stamp older than
-the last) is logged with a throttled warning and changes nothing; the same stamp again (a
-re-sent state) is answered with the same command. A malformed trajectory message is refused
-with its reason (a REFUSED status and a log line) and changes nothing either.
-
-When no state arrives for ``state_timeout_s`` the controller stops commanding (after one
-zero command, unless ``on_state_timeout`` is ``silent``), aborts a running trajectory and
-says so; the next state restarts the law holding the measured pose, in every reference mode
-(``resume_after_stop: reference`` lets ``sinusoid`` and ``quintic`` go on with their time, as
-the demos of the paper's scenario did).
-
-Parameters: :data:`anat_control.configuration.CONTROLLER_PARAMETERS` (docs/parameters.md).
-The law settings and the trajectory tolerances may change at run time (``ros2 param set``):
-each value is checked by its definition, then all together by the core; a refused value
-names the parameter and the old one stays. ``effort_limits`` 0 means no limit;
-``position_min = position_max = 0`` means no position limits.
+Run-time parameter changes (``ros2 param set``): each value is checked by its definition, then
+all together by the core; a refused value names the parameter and the old one stays.
 """
 from __future__ import annotations
 
