@@ -29,8 +29,8 @@ from control_msgs.srv import QueryTrajectoryState
 import numpy as np
 import pytest
 from rclpy.action import ActionClient as RclpyActionClient
-from test_controller_process import JOINTS, NS, PLANT, Client, wait_status
-from test_nodes_process import (
+from support.controller_client import JOINTS, NS, PLANT, Client, wait_status
+from support.processes import (
     START_TIMEOUT_S,
     by_name,
     recorder_listens_to_controller,

@@ -14,7 +14,7 @@ import json
 
 import numpy as np
 import pytest
-from test_nodes_process import EXACT, START_TIMEOUT_S, probed_lockstep_states, wait_until
+from support.processes import EXACT, START_TIMEOUT_S, probed_lockstep_states, wait_until
 
 from anat_control.arms.base import ArmPerturbation
 from anat_control.configuration import arm_file, offline_run

@@ -11,11 +11,11 @@ and the spectrum is taken after resampling onto a uniform grid.
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np
 
+from ..json_values import finite_or_none, to_json
 from .trace import Trace
 
 # Per-joint keys of :func:`compute`, in table order, with the short headers of format_table.
@@ -85,13 +85,13 @@ def compute(trace: Trace, settle_time: float = 5.0, band: float = 1e-2,
     t_after = t[after]
 
     result = {
-        'rms_after': [_float(v) for v in tracking['rms_after']],
-        'max_after': [_float(v) for v in tracking['max_after']],
+        'rms_after': [finite_or_none(v) for v in tracking['rms_after']],
+        'max_after': [finite_or_none(v) for v in tracking['max_after']],
         'convergence_time_s': [_convergence_time(t, abs_eps[:, i], band) for i in range(n)],
-        'torque_tv_per_s': [_float(v) for v in tracking['torque_tv_per_s']],
+        'torque_tv_per_s': [finite_or_none(v) for v in tracking['torque_tv_per_s']],
         'hf_power_share': [_hf_power_share(t_after, tau[after, i], hf_cutoff_hz)
                            for i in range(n)],
-        'peak_torque': [_float(v) for v in tracking['peak_torque']],
+        'peak_torque': [finite_or_none(v) for v in tracking['peak_torque']],
     }
     result.update(_reaching(t, np.asarray(trace.S, dtype=float), switching_gain))
     result.update({
@@ -160,12 +160,6 @@ def tracking_metrics(t, eps, tau, settle_time: float = 5.0) -> dict[str, np.ndar
             'peak_torque': np.nanmax(np.abs(tau), axis=0)}
 
 
-def _float(x) -> float | None:
-    """A JSON-ready float: NaN and inf become None."""
-    x = float(x)
-    return x if math.isfinite(x) else None
-
-
 def _convergence_time(t: np.ndarray, abs_eps: np.ndarray, band: float) -> float | None:
     outside = np.flatnonzero(~(abs_eps < band))  # NaN counts as outside
     if outside.size == 0:
@@ -209,7 +203,7 @@ def _reaching(t: np.ndarray, S: np.ndarray, switching_gain) -> dict:
         hits = np.flatnonzero((signs == 0) | (signs != signs[0]))
         times.append(float(t[finite][hits[0]]) if hits.size else None)
         s0.append(float(abs(column[0])))
-        bounds.append(None if gains is None else _float(abs(column[0]) / gains[i]))
+        bounds.append(None if gains is None else finite_or_none(abs(column[0]) / gains[i]))
     return {'reaching_time_s': times, 'reaching_bound_s': bounds, 's0': s0}
 
 
@@ -291,23 +285,7 @@ def write_json(path, results: dict[str, dict], extra: dict | None = None) -> Pat
         raise ValueError(f'extra keys {sorted(clash)} collide with law names')
     path = Path(path)
     with path.open('w') as f:
-        json.dump(to_jsonable({**results, **extra}), f, indent=2, allow_nan=False)
+        json.dump(to_json({**results, **extra}), f, indent=2, allow_nan=False)
         f.write('\n')
     return path
 
-
-def to_jsonable(value):
-    """Recursively turn numpy values, tuples and paths into plain JSON types (NaN → None)."""
-    if isinstance(value, dict):
-        return {str(k): to_jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple, np.ndarray)):
-        return [to_jsonable(v) for v in value]
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        return _float(value)
-    if isinstance(value, Path):
-        return str(value)
-    return value
