@@ -81,7 +81,7 @@ def test_every_changeable_parameter_is_applied_by_one_of_the_settings():
 
 
 #: Changeable parameters the core refuses in this set-up, and the reason it gives.
-REFUSED = {'m_bar_source': 'needs the arm model'}   # the core here has no arm model
+REFUSED = {'m_bar_source': "needs the arm's model"}   # the core here has no arm model
 
 
 @pytest.mark.parametrize('name', CONTROLLER_CHANGEABLE)

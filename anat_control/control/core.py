@@ -168,6 +168,10 @@ class ControllerCore(CoreSettings):
         defined once, with its default, as a Param); default ``CoreOptions()``.
     **option_values
         Any of those options by name, replacing the value of ``options``.
+    inertia_model : callable, optional
+        ``q -> M(q)`` (n, n) of the controlled joints in their order (e.g.
+        :class:`~anat_control.arms.inertia.ModelInertia`): the arm model the law takes M̄
+        from with ``m_bar_source`` ``model``; without it that setting is refused.
 
     Raises
     ------
@@ -178,7 +182,8 @@ class ControllerCore(CoreSettings):
     def __init__(self, joints, law_settings: LawSettings | Mapping | None = None,
                  reference: str = 'hold', *, reference_settings: Mapping | None = None,
                  trajectory_settings: TrajectorySettings | None = None,
-                 options: CoreOptions | None = None, **option_values):
+                 options: CoreOptions | None = None, inertia_model=None,
+                 **option_values):
         self._map = JointMap(joints)
         self.joints = self._map.joints
         n = len(self.joints)
@@ -190,8 +195,9 @@ class ControllerCore(CoreSettings):
         self._follower = (TrajectoryFollower(self._trajectory_settings)
                           if reference == 'trajectory' else None)
         self._law_settings = self._checked_law_settings(
-            LawSettings() if law_settings is None else law_settings)
-        self._law: TdeLaw = make_law(self._law_settings, n_joints=n)
+            LawSettings() if law_settings is None else law_settings, inertia_model)
+        self._law: TdeLaw = make_law(self._law_settings, n_joints=n,
+                                     inertia_model=inertia_model)
         unknown = sorted(set(option_values) - set(OPTIONS_BY_NAME))
         if unknown:
             raise TypeError(f'ControllerCore got unknown options {unknown}; known: '

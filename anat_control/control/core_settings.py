@@ -90,6 +90,9 @@ class CoreSettings:
             'trajectory': trajectory,
             **self._options.to_dict(),
             'supervisor': self.supervisor_report(),
+            # where M̄(q) of m_bar_source model comes from (None: no model given)
+            'inertia_model': getattr(self._law.inertia_model, 'source',
+                                     None if self._law.inertia_model is None else 'given'),
         })
 
     def supervisor_report(self) -> dict | None:
@@ -105,12 +108,17 @@ class CoreSettings:
             'stop': self._supervisor_stop})
 
     # --- checks ----------------------------------------------------------------------------
-    def _checked_law_settings(self, settings) -> LawSettings:
+    def _checked_law_settings(self, settings, inertia_model=None) -> LawSettings:
         if isinstance(settings, Mapping):
             settings = LawSettings.from_dict(dict(settings))
         if not isinstance(settings, LawSettings):
             raise ValueError(f'law settings must be a LawSettings or a mapping, got {settings!r}')
         settings.arrays(self.n_joints)  # every field, for this many joints (names the field)
+        law = getattr(self, '_law', None)
+        if settings.m_bar_source == 'model' and inertia_model is None and \
+                (law is None or law.inertia_model is None):
+            raise ValueError("m_bar_source model needs the arm's model: the controller has "
+                             "none (parameters 'model_file', 'robot_description')")
         return settings
 
     def _checked_trajectory_settings(self, settings) -> TrajectorySettings:
