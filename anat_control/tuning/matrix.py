@@ -7,7 +7,7 @@ at 100, 500 or 1000 Hz, in one of four modes (:data:`MODES`): holding still at t
 the file's sinusoid, and a three-point trajectory. Each cell runs through the reference loop
 (:func:`anat_control.sim.simulate.simulate`, the loop the lockstep nodes run) and is judged
 by :data:`CRITERIA`; :func:`run_cells` is the engine's task, so a matrix runs on a Dask
-cluster as the rest of the lab does (``bench/bench_matrix.py``, docs/robustness.md §7).
+cluster as the rest of the lab does (``bench/bench_matrix.py``, docs/mismatch.md §4).
 
 The controller is never told about the perturbation nor, except in the ``aligned`` option,
 about the delay: that is the point.
