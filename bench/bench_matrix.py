@@ -66,6 +66,13 @@ def update_costs(repeats: int) -> dict:
     return costs
 
 
+def write_partial(path: Path, results: list[dict], planned: int) -> None:
+    """The cells done so far (a run cut short keeps them)."""
+    write_json(path.with_suffix('.partial.json'),
+               {'benchmark': 'matrix', 'partial': True, 'cells_planned': planned,
+                'cells': results})
+
+
 def shares(results: list[dict], by) -> dict:
     return {key: round(value['share'], 4) for key, value in matrix.summary(results, by).items()}
 
@@ -77,6 +84,8 @@ def main(argv=None) -> int:
     parser.add_argument('--complete', action='store_true',
                         help='the whole matrix: 500 Hz and pose B too, SMC-TDE and TDC on every '
                         'arm (4320 cells, hours here)')
+    parser.add_argument('--deadline-s', type=float, default=0.0,
+                        help='start no new block after this many seconds (0 = run all)')
     parser.add_argument('--workers', type=int, default=2,
                         help='local Dask workers (default 2)')
     parser.add_argument('--scheduler', default=None,
@@ -104,18 +113,38 @@ def main(argv=None) -> int:
                              options=('paper', 'default'))
         cells += matrix.cells(arms=('ur5e',), rates_hz=(100.0, 1000.0), modes=modes,
                               options=('smc', 'tdc'))
-    costs = update_costs(2000 if args.quick else 20000)
+    costs = update_costs(2000 if args.quick else 5000)
+    # Blocks of one arm, rate and option, the most telling first, each written out when done,
+    # so a run cut short (--deadline-s) still leaves whole blocks; the cells of a block run
+    # in parallel on the engine.
+    arms = ('ur5e', 'panda', 'anat3')
+    options = ('default', 'paper', 'smc', 'tdc', 'aligned')
+    blocks: dict = {}
+    for cell in cells:
+        blocks.setdefault((cell.arm, cell.rate_hz, cell.option), []).append(cell)
+    # the real arms' files first, 1 kHz before 100 Hz, the default options beside the paper's
+    # law; ANAT-3 next; SMC-TDE and TDC last
+    order = sorted(blocks, key=lambda key: (key[2] in ('smc', 'tdc'), key[0] == 'anat3',
+                                            -key[1], arms.index(key[0]),
+                                            options.index(key[2])))
+    results: list[dict] = []
+    planned = len(cells)
+    matrix_wall = 0.0
     with Engine(scheduler=args.scheduler, workers=args.workers) as engine:
         engine.map(matrix.run_cells, [[cells[0]]])  # start and warm the workers
-        begun = time.perf_counter()
-        # the slow cells first (MuJoCo arms at 1 kHz), so no worker waits at the end
-        order = sorted(range(len(cells)), key=lambda i: (-cells[i].rate_hz, cells[i].arm))
-        parts = engine.map(matrix.run_cells, chunks([cells[i] for i in order], 8))
-        matrix_wall = time.perf_counter() - begun
         workers = engine.workers
-    results = [None] * len(cells)
-    for i, result in zip(order, (r for part in parts for r in part), strict=True):
-        results[i] = result
+        for key in order:
+            if args.deadline_s and time.perf_counter() - started > args.deadline_s:
+                break
+            begun = time.perf_counter()
+            parts = engine.map(matrix.run_cells, chunks(blocks[key], 4))
+            matrix_wall += time.perf_counter() - begun
+            results += [r for part in parts for r in part]
+            write_partial(args.out, results, planned)
+            print(f'{key[2]:8s} {key[0]:6s} {key[1]:6.0f} Hz: '
+                  f'{sum(r["passed"] for r in results[-len(blocks[key]):])}/'
+                  f'{len(blocks[key])} pass ({time.perf_counter() - started:.0f} s)',
+                  flush=True)
     figures = {}
     for option, value in matrix.summary(results, ('option',)).items():
         figures[f'matrix.{option}.pass_share'] = {
@@ -123,7 +152,8 @@ def main(argv=None) -> int:
             'target': TARGET_SHARE if option == 'default' else None, 'better': 'higher',
             'pass': value['share'] >= TARGET_SHARE if option == 'default' else None}
     figures['matrix.wall_s'] = {'value': matrix_wall, 'unit': 's', 'target': None,
-                                'workers': workers, 'cells': len(cells)}
+                                'workers': workers, 'cells': len(results),
+                                'cells_planned': planned}
     for name, cost in costs.items():
         target = UPDATE_TARGET_US if name == 'm_bar_from_model' else None
         figures[f'update_us.{name}'] = {'value': cost['median_us'], 'unit': 'µs',
@@ -146,6 +176,7 @@ def main(argv=None) -> int:
                         checks=checks, figures=figures)
     result['cells'] = results
     write_json(args.out, result)
+    args.out.with_suffix('.partial.json').unlink(missing_ok=True)
     matrix.figure(results, args.figure)
     for name, figure in figures.items():
         print(f'{name:38s} {figure["value"]:.4g} {figure["unit"]}'
