@@ -24,9 +24,8 @@ its metrics inf, drawn as a grey cell with a cross.
 The laws (:data:`LAB_LAWS`): NTSOSM-TDE, SMC-TDE, TDC, STA-TDE (registry laws, with the arm's
 own settings: ``config/arms/<arm>.yaml`` or, for ANAT-3, the paper's) and computed torque with
 the nominal model and a stated model error (:mod:`anat_control.laws.computed_torque`, default
-+10 % on every mass and inertia), which runs in this module's own closed loop
-(:func:`simulate_computed_torque`, the loop of :func:`anat_control.sim.simulate.simulate`:
-:func:`~anat_control.sim.simulate.closed_loop`).
++10 % on every mass and inertia), which runs through the closed loop of
+:func:`anat_control.sim.simulate.simulate` (:func:`simulate_computed_torque`).
 
 The runs go through the Engine (:mod:`anat_control.tuning.engine`) in chunks; the TDE laws'
 chunks through :func:`anat_control.sim.montecarlo.run_specs`. Every cell of a map has its
