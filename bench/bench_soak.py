@@ -403,7 +403,10 @@ def log_counts(soak: Soak) -> dict:
         'recorder_messages': log_count(n['recorder'].text(), r'closed, (\d+) messages',
                                        'bag summary'),
         'killed': [name for name, node in n.items() if node.killed],
-        'supervisor': [line for line in controller.splitlines() if 'supervisor' in line][:50],
+        # the supervisor's changes of M̄ and its stop (not the states refused after it)
+        'supervisor': [line for line in controller.splitlines()
+                       if 'M̄ lowered' in line or ('supervisor:' in line
+                                                   and 'stopped commanding' in line)],
         'warning_count': {name: len(lines) for name, lines in warnings.items()},
         'warnings': {name: lines[:10] for name, lines in warnings.items() if lines},
     }
@@ -654,8 +657,9 @@ def build_figures(bag: dict, counts: dict, growth: dict, cpu: dict, minutes: lis
         method='longest stretch of state time with a torque at its limit (pinned: the '
                'matrix counts 0.02 s)')
     figures['supervisor_events'] = figure(
-        sum('supervisor:' in line for line in counts['supervisor']), 'events', 1,
-        method="the controller's log lines 'supervisor: <joint>: ...' (M̄ lowered)")
+        sum('M̄ lowered' in line for line in counts['supervisor']), 'events', 1,
+        stopped=any('stopped commanding' in line for line in counts['supervisor']),  # its stop
+        method="the controller's log lines 'supervisor: <joint>: ... M̄ lowered to ...'")
     finite = [row['ratio_p50'] for row in minutes if not math.isnan(row['ratio_p50'])]
     figures['latency_ratio.p50.worst_minute'] = figure(max(finite, default=math.nan), 'x',
                                                        len(minutes))
