@@ -1,6 +1,6 @@
 """The robustness matrix of issue 12 through the lab's engine, and the law update's cost.
 
-Run by hand: ``python bench/bench_matrix.py [--quick] [--workers N] [--scheduler ADDR]
+Run by hand: ``python bench/bench_matrix.py [--quick | --complete] [--workers N] [--scheduler ADDR]
 [--out bench/results/matrix.json]``.
 
 * ``matrix.<option>.pass_share``: the share of cells (:mod:`anat_control.tuning.matrix`:
@@ -66,6 +66,13 @@ def update_costs(repeats: int) -> dict:
     return costs
 
 
+def write_partial(path: Path, results: list[dict], planned: int) -> None:
+    """The cells done so far (a run cut short keeps them)."""
+    write_json(path.with_suffix('.partial.json'),
+               {'benchmark': 'matrix', 'partial': True, 'cells_planned': planned,
+                'cells': results})
+
+
 def shares(results: list[dict], by) -> dict:
     return {key: round(value['share'], 4) for key, value in matrix.summary(results, by).items()}
 
@@ -74,6 +81,11 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog='bench_matrix', description=__doc__.split('\n')[0])
     parser.add_argument('--quick', action='store_true',
                         help='a small matrix (UR5e, four perturbations, 1 kHz) as a smoke run')
+    parser.add_argument('--complete', action='store_true',
+                        help='the whole matrix: 500 Hz and pose B too, SMC-TDE and TDC on every '
+                        'arm (4320 cells, hours here)')
+    parser.add_argument('--deadline-s', type=float, default=0.0,
+                        help='start no new block after this many seconds (0 = run all)')
     parser.add_argument('--workers', type=int, default=2,
                         help='local Dask workers (default 2)')
     parser.add_argument('--scheduler', default=None,
@@ -90,20 +102,49 @@ def main(argv=None) -> int:
         cells = matrix.cells(arms=('ur5e',), perturbations=('model', 'armature_0', 'masses_x2',
                                                             'ur5_like'),
                              rates_hz=(1000.0,), options=('paper', 'default'))
-    else:
+    elif args.complete:
         cells = matrix.cells(options=('paper', 'default', 'smc', 'tdc'))
-    costs = update_costs(2000 if args.quick else 20000)
+    else:
+        # what fits an hour of this machine: every arm, perturbation and delay for the
+        # paper's law and the default options at the two ends of the rates, holding at pose
+        # A, the sinusoid and the trajectory; SMC-TDE and TDC on the UR5e beside them
+        modes = ('hold_a', 'sinusoid', 'trajectory')
+        cells = matrix.cells(rates_hz=(100.0, 1000.0), modes=modes,
+                             options=('paper', 'default'))
+        cells += matrix.cells(arms=('ur5e',), rates_hz=(100.0, 1000.0), modes=modes,
+                              options=('smc', 'tdc'))
+    costs = update_costs(2000 if args.quick else 5000)
+    # Blocks of one arm, rate and option, the most telling first, each written out when done,
+    # so a run cut short (--deadline-s) still leaves whole blocks; the cells of a block run
+    # in parallel on the engine.
+    arms = ('ur5e', 'panda', 'anat3')
+    options = ('default', 'paper', 'smc', 'tdc', 'aligned')
+    blocks: dict = {}
+    for cell in cells:
+        blocks.setdefault((cell.arm, cell.rate_hz, cell.option), []).append(cell)
+    # the real arms' files first, 1 kHz before 100 Hz, the default options beside the paper's
+    # law; ANAT-3 next; SMC-TDE and TDC last
+    order = sorted(blocks, key=lambda key: (key[2] in ('smc', 'tdc'), key[0] == 'anat3',
+                                            -key[1], arms.index(key[0]),
+                                            options.index(key[2])))
+    results: list[dict] = []
+    planned = len(cells)
+    matrix_wall = 0.0
     with Engine(scheduler=args.scheduler, workers=args.workers) as engine:
         engine.map(matrix.run_cells, [[cells[0]]])  # start and warm the workers
-        begun = time.perf_counter()
-        # the slow cells first (MuJoCo arms at 1 kHz), so no worker waits at the end
-        order = sorted(range(len(cells)), key=lambda i: (-cells[i].rate_hz, cells[i].arm))
-        parts = engine.map(matrix.run_cells, chunks([cells[i] for i in order], 8))
-        matrix_wall = time.perf_counter() - begun
         workers = engine.workers
-    results = [None] * len(cells)
-    for i, result in zip(order, (r for part in parts for r in part), strict=True):
-        results[i] = result
+        for key in order:
+            if args.deadline_s and time.perf_counter() - started > args.deadline_s:
+                break
+            begun = time.perf_counter()
+            parts = engine.map(matrix.run_cells, chunks(blocks[key], 4))
+            matrix_wall += time.perf_counter() - begun
+            results += [r for part in parts for r in part]
+            write_partial(args.out, results, planned)
+            print(f'{key[2]:8s} {key[0]:6s} {key[1]:6.0f} Hz: '
+                  f'{sum(r["passed"] for r in results[-len(blocks[key]):])}/'
+                  f'{len(blocks[key])} pass ({time.perf_counter() - started:.0f} s)',
+                  flush=True)
     figures = {}
     for option, value in matrix.summary(results, ('option',)).items():
         figures[f'matrix.{option}.pass_share'] = {
@@ -111,7 +152,8 @@ def main(argv=None) -> int:
             'target': TARGET_SHARE if option == 'default' else None, 'better': 'higher',
             'pass': value['share'] >= TARGET_SHARE if option == 'default' else None}
     figures['matrix.wall_s'] = {'value': matrix_wall, 'unit': 's', 'target': None,
-                                'workers': workers, 'cells': len(cells)}
+                                'workers': workers, 'cells': len(results),
+                                'cells_planned': planned}
     for name, cost in costs.items():
         target = UPDATE_TARGET_US if name == 'm_bar_from_model' else None
         figures[f'update_us.{name}'] = {'value': cost['median_us'], 'unit': 'µs',
@@ -134,6 +176,7 @@ def main(argv=None) -> int:
                         checks=checks, figures=figures)
     result['cells'] = results
     write_json(args.out, result)
+    args.out.with_suffix('.partial.json').unlink(missing_ok=True)
     matrix.figure(results, args.figure)
     for name, figure in figures.items():
         print(f'{name:38s} {figure["value"]:.4g} {figure["unit"]}'

@@ -11,7 +11,7 @@ nodes' run is the offline run of the same settings.
 from __future__ import annotations
 
 import numpy as np
-from test_nodes_process import EXACT, START_TIMEOUT_S, probed_lockstep_states, wait_until
+from support.processes import EXACT, START_TIMEOUT_S, probed_lockstep_states, wait_until
 
 from anat_control.arms import MODELS_DIR
 from anat_control.configuration import arm_file, controller_reference, offline_run

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from user_arm import TWO_LINK_URDF
+from support.user_arm import TWO_LINK_URDF
 
 from anat_control.arms import MODELS_DIR, load_arm
 from anat_control.arms.inertia import ModelInertia, load_model_inertia, without_package_meshes
