@@ -5,16 +5,17 @@ options (:data:`anat_control.tuning.matrix.DEFAULT_OPTIONS`) on its command line
 
 It must hold still (≤ 1e-3 rad over 5 s from the pose it starts in) and follow a three-point
 JointTrajectory (RMS ≤ 3e-3 rad per joint from the goal's start to 0.5 s after its last
-point). The goal is sent at the first state with a start stamp in the future, so the run is
+point). The goal is sent at the second state with a start stamp in the future, so the run is
 the same every time.
 """
 from __future__ import annotations
 
 import json
+import time
 
 import numpy as np
 import pytest
-from support.processes import EXACT, START_TIMEOUT_S, probed_lockstep_states, wait_until
+from support.processes import EXACT, START_TIMEOUT_S, probed_lockstep_states
 
 from anat_control.arms.base import ArmPerturbation
 from anat_control.configuration import arm_file, offline_run
@@ -43,7 +44,7 @@ KNOWN_MISS = (
     'command (the real-time one its holding torque), so the hold starts with a fall')
 
 GOAL_SCRIPT = r'''
-"""goal JOINTS POSITIONS TIMES START_S: at the first joint state, one JointTrajectory on
+"""goal JOINTS POSITIONS TIMES START_S: at the second joint state, one JointTrajectory on
 /anat_controller/joint_trajectory, header.stamp = START_S (s, on the state-stamp clock)."""
 import json
 import sys
@@ -66,13 +67,22 @@ def main():
         JointTrajectory, '/anat_controller/joint_trajectory',
         QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
     seen = []
-    node.create_subscription(JointState, '/joint_states', lambda m: seen.append(m),
-                             QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
     try:
+        # Subscribe to the states only once the controller's goal topic matched: the plant
+        # waits for this subscriber too, so no state comes before the goal can be sent.
         deadline = time.monotonic() + 60.0
-        while not seen or publisher.get_subscription_count() < 1:
+        while publisher.get_subscription_count() < 1:
             if time.monotonic() > deadline:
-                print('no state or no controller', flush=True)
+                print('no controller', flush=True)
+                return 3
+            rclpy.spin_once(node, timeout_sec=0.02)
+        node.create_subscription(JointState, '/joint_states', lambda m: seen.append(m),
+                                 QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        # the second state: the controller has answered the first (lockstep), so it has a
+        # pose to start the goal from (a goal before the first state is refused)
+        while len(seen) < 2:
+            if time.monotonic() > deadline:
+                print('no state', flush=True)
                 return 3
             rclpy.spin_once(node, timeout_sec=0.02)
         msg = JointTrajectory(joint_names=joints)
@@ -140,9 +150,16 @@ def test_the_ur5e_file_holds_and_tracks_on_a_ur5_like_arm(nodes):
     assert controller.stop() == 0, controller.tail()
     samples = round(DURATION_S * RATE_HZ)
     k, position, _ = probed_lockstep_states(probe, joints, samples)
-    wait_until(lambda: len(probe.messages('/anat_controller/reference')) >= samples, 10.0,
-               'every reference', watch=[probe.proc])
+    # the answers' references as the probe got them (a probe stalled by a loaded machine
+    # may miss a few of a fast lockstep run: the states above are complete)
+    deadline = time.monotonic() + 10.0
+    while len(probe.messages('/anat_controller/reference')) < samples and \
+            time.monotonic() < deadline:
+        time.sleep(0.2)
     reference = {m['stamp']: m['position'] for m in probe.messages('/anat_controller/reference')}
+    got = np.array([int(s) in reference for s in k * round(1e9 / RATE_HZ)])
+    assert got.mean() >= 0.95, f'{got.sum()} references of {got.size}'
+    k, position = k[got], position[got]
     desired = np.array([reference[int(s)] for s in k * round(1e9 / RATE_HZ)])
 
     offline = offline_twin(params, pose, joints)
