@@ -929,3 +929,19 @@ def test_the_shipped_arms_hold_then_follow_a_trajectory_offline(arm):
     assert np.max(np.abs(holding)) <= 1e-3
     assert np.sqrt(np.mean(np.square(errors[:460]), axis=0)).max() <= 2e-3
     assert outcomes[-1] == Outcome.SUCCEEDED, outcomes
+
+
+def test_a_supervisor_stop_names_the_joint():
+    """Effort limits far below what the error asks for, the floor at the configured M̄: the
+    supervisor stops at once, and the core's reason names the joint, not its index."""
+    joints = ('shoulder', 'elbow', 'wrist')
+    core = ControllerCore(joints, {'supervisor': 'adapt', 'effort_limits': 0.05,
+                                   'supervisor_pinned_s': 0.02, 'supervisor_min_scale': 1.0})
+    q0 = np.array([0.6, -0.4, 0.5])
+    answers = [core.on_state(k * 10_000_000, list(joints), list(q0 if k == 0 else q0 + 0.3),
+                             [0.0] * 3, wall_time_s=k * 0.01) for k in range(20)]
+    refused = [a for a in answers if isinstance(a, Refused)]
+    assert refused, 'the supervisor did not stop'
+    assert refused[0].reason == RefusalReason.SUPERVISOR
+    assert any(f'supervisor: {name}: torque at its limit' in refused[0].message
+               for name in joints), refused[0].message

@@ -113,7 +113,8 @@ def test_a_supervisor_stop_stops_the_controller_and_says_why(nodes):
     assert controller.stop() == 0, controller.tail()
     line = next(text for text in controller.text().splitlines()
                 if 'stopped commanding' in text)
-    assert f'joint {WRIST}: TDE gain' in line and 'at the smallest M̄' in line, line
+    wrist = values['joints'][WRIST]  # named, not numbered
+    assert f'supervisor: {wrist}: TDE gain' in line and 'at the smallest M̄' in line, line
     commands = probe.messages('/effort_controller/commands')
     assert commands and commands[-1]['data'] == [0.0] * len(values['joints'])
     states = probe.messages('/joint_states')

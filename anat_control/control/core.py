@@ -471,7 +471,11 @@ class ControllerCore(CoreSettings):
             # The supervisor found the loop outside its band at the smallest M̄ it may use:
             # this command is not sent; the configured stop follows, and states are refused
             # until the settings change (configure) or the node is reactivated.
-            self._supervisor_stop = f'supervisor: {supervisor.stop_reason}'
+            reason = supervisor.stop_reason
+            if supervisor.stop_joint is not None:  # the joint by its name
+                joint = supervisor.stop_joint
+                reason = reason.replace(f'joint {joint}:', f'{self.joints[joint]}:', 1)
+            self._supervisor_stop = f'supervisor: {reason}'
             self.supervisor_stopped = self.stop(self._supervisor_stop)
             return self._refuse(stamp_ns, RefusalReason.SUPERVISOR, self._supervisor_stop)
         return command

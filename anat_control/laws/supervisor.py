@@ -155,7 +155,8 @@ class Supervisor:
         self._accel = np.full((2, n), math.nan)    # a_{k−1}, a_{k−2}
         self._pinned_since = np.full(n, math.nan)  # since when, or since its M̄ was halved
         self._pinned_first = np.full(n, math.nan)  # since when, in a row
-        self.stop_reason: str | None = None
+        self.stop_reason: str | None = None  # 'joint <index>: why'
+        self.stop_joint: int | None = None  # that index
         self.measured_gain = np.full(n, math.nan)  # the last r̂, times each joint's share
         # The last RING samples' (Δ²τ, its weight Σ Δ²τ²/M̄, r̂), r̂ NaN where too weak to
         # measure; _ring_index = (next slot, samples held)
@@ -220,6 +221,7 @@ class Supervisor:
                                      f'{self.gain_high:g} (share {info[INFO_SHARE]:.2f})',
                                      float(self.m_bar[lead])))
         if code & STOP_MODE:
+            self.stop_joint = lead
             self.stop_reason = (f'joint {lead}: TDE gain {info[INFO_GAIN]:.3g} above '
                                 f'{self.gain_high:g} at the smallest M̄ '
                                 f'({info[INFO_FLOOR]:.3g})')
@@ -227,11 +229,11 @@ class Supervisor:
             self.events.append(Event(float(t), int(j), f'torque at its limit for '
                                      f'{self.pinned_s:g} s', float(self.m_bar[j])))
         if code & STOP_PINNED:
-            joint = int(info[INFO_PINNED])
+            joint = self.stop_joint = int(info[INFO_PINNED])
             self.stop_reason = (f'joint {joint}: torque at its limit for {self.pinned_s:g} s '
                                 f'at the smallest M̄ ({info[INFO_FLOOR]:.3g})')
         if code & STOP_HELD:
-            joint = int(info[INFO_PINNED])
+            joint = self.stop_joint = int(info[INFO_PINNED])
             self.stop_reason = (f'joint {joint}: torque at its limit for '
                                 f'{self.pinned_stop_s:g} s in a row')
         return bool(code & CHANGED)

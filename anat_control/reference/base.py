@@ -1,6 +1,8 @@
 """What every reference shares: the check of a vector setting, the paper's amplitudes."""
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 #: The paper's amplitudes (rad) of its three joints (docs/method.md).
@@ -16,3 +18,29 @@ def vector(name, value, n=None) -> np.ndarray:
     if not np.all(np.isfinite(array)):
         raise ValueError(f'{name} must be finite, got {value!r}')
     return array
+
+
+@dataclass(frozen=True)
+class StartGoalMove:
+    """The fields and checks of a move from ``start`` to ``goal`` over
+    [t_start, t_start + duration] (the quintic and the ramp): ``_start`` and ``_delta`` =
+    goal − start as arrays; a subclass gives ``evaluate``."""
+
+    start: tuple = (0.0, 0.0, 0.0)
+    goal: tuple = PAPER_AMPLITUDE
+    duration: float = 4.0
+    t_start: float = 1.0
+
+    def __post_init__(self):
+        start = vector('start', self.start)
+        goal = vector('goal', self.goal, start.shape[0])
+        if not (np.isfinite(self.duration) and self.duration > 0):
+            raise ValueError(f'duration must be > 0 s, got {self.duration!r}')
+        if not (np.isfinite(self.t_start) and self.t_start >= 0):
+            raise ValueError(f't_start must be >= 0 s, got {self.t_start!r}')
+        object.__setattr__(self, '_start', start)
+        object.__setattr__(self, '_delta', goal - start)
+
+    @property
+    def n_joints(self) -> int:
+        return self._start.shape[0]

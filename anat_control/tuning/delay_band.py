@@ -278,6 +278,18 @@ def stable_band(period: float, lambda1: float, lambda3: float, c: float | None =
     return Band(*pieces[0])
 
 
+def _checked_gains(lambda1: float, lambda3: float, tde_gain_range) -> tuple[float, float]:
+    """λ1, λ3 > 0 and the range (low, high) of TDE gains with 0 < low <= high, or an error."""
+    for name, value in (('lambda1', lambda1), ('lambda3', lambda3)):
+        if not (math.isfinite(value) and value > 0):
+            raise ValueError(f'{name} must be a finite number > 0, got {value!r}')
+    low, high = (float(r) for r in tde_gain_range)
+    if not (0.0 < low <= high):
+        raise ValueError(f'tde_gain_range must be (low, high) with 0 < low <= high, got '
+                         f'{tuple(tde_gain_range)!r}')
+    return low, high
+
+
 def terminal_gain_bound(lambda1: float, lambda3: float, period: float,
                         tde_gain_range: tuple[float, float], delay_samples: int = 0,
                         variant: str = 'commanded') -> float:
@@ -293,13 +305,7 @@ def terminal_gain_bound(lambda1: float, lambda3: float, period: float,
     float
         The bound on G (1/s), to 1e-9 relative; 0 if even c = λ1 leaves an end unstable.
     """
-    for name, value in (('lambda1', lambda1), ('lambda3', lambda3)):
-        if not (math.isfinite(value) and value > 0):
-            raise ValueError(f'{name} must be a finite number > 0, got {value!r}')
-    low, high = (float(r) for r in tde_gain_range)
-    if not (0.0 < low <= high):
-        raise ValueError(f'tde_gain_range must be (low, high) with 0 < low <= high, got '
-                         f'{tuple(tde_gain_range)!r}')
+    low, high = _checked_gains(lambda1, lambda3, tde_gain_range)
 
     def stable(c: float) -> bool:
         return all(loop_radius(r, period, c + lambda3, c * lambda3, delay_samples, variant) < 1
@@ -355,13 +361,7 @@ def scaled_gain_bound(lambda1: float, lambda3: float, period: float,
         range fits up to it) and the factor f that puts ``r_lo`` on the intersection's low
         end at that G (NaN when G = 0 and no factor fits).
     """
-    for name, value in (('lambda1', lambda1), ('lambda3', lambda3)):
-        if not (math.isfinite(value) and value > 0):
-            raise ValueError(f'{name} must be a finite number > 0, got {value!r}')
-    low, high = (float(r) for r in tde_gain_range)
-    if not (0.0 < low <= high):
-        raise ValueError(f'tde_gain_range must be (low, high) with 0 < low <= high, got '
-                         f'{tuple(tde_gain_range)!r}')
+    low, high = _checked_gains(lambda1, lambda3, tde_gain_range)
     cap = 1.0 / period if gain_cap is None else float(gain_cap)
     spread = high / low
 

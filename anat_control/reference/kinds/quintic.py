@@ -4,10 +4,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 import math
 
-import numpy as np
-
 from ...params import Param
-from ..base import PAPER_AMPLITUDE, vector
+from ..base import PAPER_AMPLITUDE, StartGoalMove
 
 NAME = 'quintic'
 PREFIX = 'move_'
@@ -26,32 +24,13 @@ MOVE_T_START_S = 1.0
 
 
 @dataclass(frozen=True)
-class QuinticMove:
+class QuinticMove(StartGoalMove):
     """Rest-to-rest move from ``start`` to ``goal`` over [t_start, t_start + duration].
 
     q_d = start + (goal − start) p(τ), τ = (t − t_start)/duration, with the quintic
     p(τ) = 10τ³ − 15τ⁴ + 6τ⁵, which has zero velocity and acceleration at both ends. Before
     the move q_d holds ``start``, after it ``goal``.
     """
-
-    start: tuple = (0.0, 0.0, 0.0)
-    goal: tuple = PAPER_AMPLITUDE
-    duration: float = 4.0
-    t_start: float = 1.0
-
-    def __post_init__(self):
-        start = vector('start', self.start)
-        goal = vector('goal', self.goal, start.shape[0])
-        if not (np.isfinite(self.duration) and self.duration > 0):
-            raise ValueError(f'duration must be > 0 s, got {self.duration!r}')
-        if not (np.isfinite(self.t_start) and self.t_start >= 0):
-            raise ValueError(f't_start must be >= 0 s, got {self.t_start!r}')
-        object.__setattr__(self, '_start', start)
-        object.__setattr__(self, '_delta', goal - start)
-
-    @property
-    def n_joints(self) -> int:
-        return self._start.shape[0]
 
     def evaluate(self, t: float):
         """Return (q_d, q̇_d, q̈_d, q_d⁽³⁾) at time t (s), each of shape (n,)."""

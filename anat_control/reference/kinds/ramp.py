@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from ...params import Param
-from ..base import PAPER_AMPLITUDE, vector
+from ..base import PAPER_AMPLITUDE, StartGoalMove
 
 NAME = 'ramp'
 PREFIX = 'ramp_'
@@ -28,27 +28,8 @@ PARAMETERS = (
 
 
 @dataclass(frozen=True)
-class Ramp:
+class Ramp(StartGoalMove):
     """q_d = start + (goal − start) clip((t − t_start)/duration, 0, 1), per joint."""
-
-    start: tuple = (0.0, 0.0, 0.0)
-    goal: tuple = PAPER_AMPLITUDE
-    duration: float = 4.0
-    t_start: float = 1.0
-
-    def __post_init__(self):
-        start = vector('start', self.start)
-        goal = vector('goal', self.goal, start.shape[0])
-        if not (np.isfinite(self.duration) and self.duration > 0):
-            raise ValueError(f'duration must be > 0 s, got {self.duration!r}')
-        if not (np.isfinite(self.t_start) and self.t_start >= 0):
-            raise ValueError(f't_start must be >= 0 s, got {self.t_start!r}')
-        object.__setattr__(self, '_start', start)
-        object.__setattr__(self, '_delta', goal - start)
-
-    @property
-    def n_joints(self) -> int:
-        return self._start.shape[0]
 
     def evaluate(self, t: float):
         """Return (q_d, q̇_d, q̈_d, q_d⁽³⁾) at time t (s), each of shape (n,)."""
