@@ -36,18 +36,20 @@ UPDATE_TARGET_US = 5.0
 
 
 def update_costs(repeats: int) -> dict:
-    """Median µs of one law update for the Panda's 7 joints, per option."""
+    """Median µs of one law update for the Panda's 7 joints, per option (``paper``: the
+    paper's law with the file's gains; ``default``: the file as shipped)."""
     scenario, settings = offline_run(arm_file('panda'))
     arm = load_arm('panda')
     q0 = np.asarray(scenario.q0, dtype=float)
     zeros = np.zeros(q0.size)
     options = {
-        'paper': {},
-        'measured': {'tde_torque': 'measured'},
-        'delayed_predict': {'tde_torque': 'delayed', 'command_delay_samples': 1,
-                            'delay_compensation': 'predict'},
+        'paper': matrix.OPTIONS['paper'],
+        'measured': {**matrix.OPTIONS['paper'], 'tde_torque': 'measured'},
+        'delayed_predict': {**matrix.OPTIONS['paper'], 'tde_torque': 'delayed',
+                            'command_delay_samples': 1, 'delay_compensation': 'predict'},
         'default': matrix.DEFAULT_OPTIONS,
-        'm_bar_from_model': {'m_bar_source': 'model', 'm_bar_model_scale': 0.3},
+        'm_bar_from_model': {**matrix.DEFAULT_OPTIONS, 'm_bar_source': 'model',
+                             'm_bar_model_scale': 0.3},
     }
     costs = {}
     for name, option in options.items():

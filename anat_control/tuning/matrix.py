@@ -264,8 +264,8 @@ def figure(results: list[dict], path, options=tuple(OPTIONS)):
                            fontsize=6)
         ax.set_yticks(range(len(rows)))
         ax.set_yticklabels([f'{a} {p}' for a, p in rows], fontsize=7)
-    fig.suptitle('Robustness matrix: green = holds / tracks, torque not pinned '
-                 '(rows: arm and how it differs from its model)')
+    fig.suptitle('Robustness matrix: green = holds / tracks, torque not pinned; red = not; '
+                 'white = not run (rows: arm and how it differs from its model)')
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
