@@ -16,6 +16,8 @@ import xml.etree.ElementTree as ET
 import pytest
 import yaml
 
+pytestmark = pytest.mark.unit
+
 REPO = Path(__file__).resolve().parents[1]
 PACKAGE_XML = REPO / 'package.xml'
 SETUP_PY = REPO / 'setup.py'
@@ -147,6 +149,7 @@ def test_every_dependency_is_a_key_rosdep_resolves():
         f'key of rosdistro listed in ROSDISTRO_KEYS, or define the key in {ROSDEP_YAML.name}')
 
 
+@pytest.mark.slow
 def test_ros_dependencies_are_ros_packages_and_cover_the_imports():
     """Each ROS dependency can be imported, and every ROS package the code imports is one."""
     declared = {key for keys in _package_dependencies().values() for key in keys
@@ -201,6 +204,7 @@ def test_keys_that_do_not_resolve_to_a_usable_version_are_not_used(key):
     assert key not in used
 
 
+@pytest.mark.slow
 def test_every_third_party_module_imported_is_required_by_setup_py():
     """A module the code imports itself (zstandard, lz4 in the bag reader) is a requirement of
     its own, not something that happens to come with another package (mcap)."""
@@ -215,8 +219,12 @@ def test_every_third_party_module_imported_is_required_by_setup_py():
     assert not missing, f'imported by anat_control, not in install_requires: {missing}'
 
 
-def test_the_readme_lists_every_document():
-    readme = (REPO / 'README.md').read_text()
+def test_the_docs_index_lists_every_document_and_the_readme_links_it():
+    index = (REPO / 'docs' / 'README.md').read_text()
     unlisted = sorted(path.name for path in (REPO / 'docs').glob('*.md')
-                      if f'(docs/{path.name})' not in readme)
-    assert not unlisted, f'README.md does not link {unlisted}'
+                      if path.name != 'README.md' and f']({path.name})' not in index)
+    assert not unlisted, f'docs/README.md does not link {unlisted}'
+    missing = sorted(name for name in re.findall(r'\]\(([\w.-]+\.md)\)', index)
+                     if not (REPO / 'docs' / name).is_file())
+    assert not missing, f'docs/README.md links documents that do not exist: {missing}'
+    assert '(docs/README.md)' in (REPO / 'README.md').read_text()
