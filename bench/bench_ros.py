@@ -60,7 +60,7 @@ from common import (
 import numpy as np
 
 from anat_control.tools.domains import claim_domain_id
-from anat_control.tools.processes import LogFile, Process, Processes
+from anat_control.tools.processes import LogFile, Process, Processes, node_environment
 
 ROOT = Path(__file__).resolve().parent
 REPO = ROOT.parent
@@ -831,11 +831,8 @@ def ros_versions() -> dict:
 
 
 def ros_environment(work: Path) -> dict:
-    domain = claim_domain_id()
-    env = dict(os.environ)
-    env.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               ROS_LOG_DIR=str(work / 'ros_log'), PYTHONUNBUFFERED='1', MPLBACKEND='Agg')
-    env['PATH'] = str(Path(sys.executable).parent) + os.pathsep + env.get('PATH', '')
+    env = node_environment(claim_domain_id(), work / 'ros_log')
+    env['MPLBACKEND'] = 'Agg'
     env.pop('ANAT_EXECUTOR', None)
     os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE',
                                            'ROS_LOG_DIR')})  # for this process's watcher

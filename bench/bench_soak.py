@@ -77,7 +77,7 @@ import numpy as np
 import yaml
 
 from anat_control.tools.domains import claim_domain_id, release_domain_id
-from anat_control.tools.processes import Process, Processes
+from anat_control.tools.processes import Process, Processes, node_environment
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
@@ -206,10 +206,7 @@ def commands(work: Path, duration_s: float, controller_overrides=()) -> dict[str
 
 
 def node_env(domain: int, work: Path) -> dict:
-    env = dict(os.environ)
-    env.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               ROS_LOG_DIR=str(work / 'ros_log'), PYTHONUNBUFFERED='1')
-    env['PATH'] = str(Path(sys.executable).parent) + os.pathsep + env.get('PATH', '')
+    env = node_environment(domain, work / 'ros_log')
     env.pop('ANAT_EXECUTOR', None)  # both answering nodes on the default executor
     return env
 

@@ -7,7 +7,8 @@ SIGINT, then SIGKILL when it has not exited in time. :class:`Processes` keeps th
 it started and stops them all, the last started first, in :meth:`Processes.close`; when one
 had to be SIGKILLed it runs ``fastdds shm clean``, since a killed Fast DDS participant leaves
 its shared-memory files in /dev/shm. :class:`LogFile` reads such a log: its text, its tail,
-and the rclpy log lines with their wall-clock stamps.
+and the rclpy log lines with their wall-clock stamps; :func:`node_environment` is the
+environment node processes get.
 
 Used by ``bench/bench_ros.py``, ``bench/bench_soak.py`` and the process tests
 (``test/support/processes.py``).
@@ -154,6 +155,18 @@ class Processes:
             proc.stop(signal.SIGINT, timeout_s=timeout_s)
         if any(proc.sigkilled for proc in self.procs):
             clean_shared_memory(self.env)
+
+
+def node_environment(domain_id: int, ros_log_dir: Path, base=None) -> dict:
+    """The environment of node processes: ``base`` (default ``os.environ``) with
+    ``ROS_DOMAIN_ID``, discovery on this host only (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``),
+    the ROS logs in ``ros_log_dir``, unbuffered output, and this interpreter's ``bin`` first
+    on ``PATH`` (so console scripts and ``python -m`` resolve to this interpreter)."""
+    env = dict(os.environ if base is None else base)
+    env.update(ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               ROS_LOG_DIR=str(ros_log_dir), PYTHONUNBUFFERED='1')
+    env['PATH'] = str(Path(sys.executable).parent) + os.pathsep + env.get('PATH', '')
+    return env
 
 
 def stop(popen: subprocess.Popen, sig=signal.SIGINT, timeout_s: float = 10.0) -> int:
