@@ -15,6 +15,8 @@ from anat_control.sim.scenario import get_scenario
 from anat_control.sim.simulate import simulate
 from anat_control.tools.analyze import main
 
+pytestmark = pytest.mark.unit
+
 STORE = get_typestore(Stores.ROS2_JAZZY)
 T = STORE.types
 JOINT_STATE = 'sensor_msgs/msg/JointState'
@@ -72,6 +74,7 @@ def write_run(path, trace, unanswered=(), settings=()):
                 stamp, [f'{s}/{j}' for s in SIGNALS for j in JOINTS], values), stamp + 2000)
 
 
+@pytest.mark.slow
 def test_a_bag_gives_back_the_run(tmp_path, run):
     write_run(tmp_path / 'bag', run, unanswered={7, 8})
     trace = trace_from_bag(tmp_path / 'bag')
@@ -83,6 +86,7 @@ def test_a_bag_gives_back_the_run(tmp_path, run):
     assert trace.settings['message_counts']['/joint_states'] == len(run)
 
 
+@pytest.mark.slow
 def test_the_command_line_writes_metrics_like_the_simulator(tmp_path, run, capsys):
     write_run(tmp_path / 'bag', run)
     assert main([str(tmp_path / 'bag'), '--out', str(tmp_path / 'out')]) == 0
@@ -94,6 +98,7 @@ def test_the_command_line_writes_metrics_like_the_simulator(tmp_path, run, capsy
     assert (tmp_path / 'out' / 'ntsosm_torque.png').exists()
 
 
+@pytest.mark.slow
 def test_a_truncated_bag_is_analysed_up_to_the_cut(tmp_path, run):
     write_run(tmp_path / 'bag', run)
     mcap = next((tmp_path / 'bag').glob('*.mcap'))
@@ -164,6 +169,7 @@ def test_the_bag_reader_gives_every_string_message(tmp_path):
     assert topic.log_time_ns.tolist() == [T0_NS, T0_NS + 1, T0_NS + 2]
 
 
+@pytest.mark.slow
 def test_gains_come_from_the_bag_not_the_config(tmp_path, run, capsys):
     text = settings_json(lambda1=7.0, m_bar=[0.1, 0.2, 0.3], effort_limits=[math.inf, 40.0,
                                                                             math.inf])
@@ -190,6 +196,7 @@ def test_gains_come_from_the_bag_not_the_config(tmp_path, run, capsys):
     assert entry['settings'] == json.loads(text)
 
 
+@pytest.mark.slow
 def test_a_gain_changed_during_the_run_is_reported_with_its_time(tmp_path, run, capsys):
     from anat_control.tools.analyze import settings_history
 
@@ -221,6 +228,7 @@ def test_a_gain_changed_during_the_run_is_reported_with_its_time(tmp_path, run, 
         [-0.2, 0.99, 3.0], abs=1e-5)
 
 
+@pytest.mark.slow
 def test_the_recorded_law_labels_the_run(tmp_path, run, capsys):
     bag = write_run_with_settings(tmp_path, run, [(settings_json(law='smc'), T0_NS)])
     assert main([str(bag), '--out', str(tmp_path / 'out'), '--law', 'ntsosm']) == 0
@@ -231,6 +239,7 @@ def test_the_recorded_law_labels_the_run(tmp_path, run, capsys):
     assert data['smc']['settings']['gains']['law'] == 'smc'
 
 
+@pytest.mark.slow
 def test_an_old_bag_without_settings_takes_the_config(tmp_path, run, capsys):
     write_run(tmp_path / 'bag', run)
     config = tmp_path / 'params.yaml'
@@ -248,6 +257,7 @@ def test_an_old_bag_without_settings_takes_the_config(tmp_path, run, capsys):
     assert data['settings_history'] == []
 
 
+@pytest.mark.slow
 def test_settings_the_law_refuses_are_left_out_and_the_config_used(tmp_path, run, capsys):
     broken = json.loads(settings_json())
     broken['law']['lambda1'] = [-1.0, 5.0, 5.0]

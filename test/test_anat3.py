@@ -8,6 +8,8 @@ import pytest
 from anat_control.arms.anat3 import Anat3, ArmParameters, rk4_hold
 from anat_control.arms.disturbance import disturbance
 
+pytestmark = pytest.mark.unit
+
 RNG = np.random.default_rng(7)
 LOADED = ArmParameters(payload_mass=0.7, viscous_friction=(0.3, 0.2, 0.1),
                        coulomb_friction=(0.2, 0.3, 0.1))
@@ -68,6 +70,7 @@ def random_states(count):
 
 
 @pytest.mark.parametrize('params', [ArmParameters(), LOADED])
+@pytest.mark.slow
 def test_mass_matrix_matches_kinetic_energy_of_the_bodies(params):
     arm = Anat3(params)
     for q, dq in random_states(20):
@@ -75,6 +78,7 @@ def test_mass_matrix_matches_kinetic_energy_of_the_bodies(params):
             kinetic_energy_from_bodies(params, q, dq), rel=1e-7, abs=1e-10)
 
 
+@pytest.mark.slow
 def test_mass_matrix_is_symmetric_positive_definite():
     arm = Anat3(LOADED)
     for q, _ in random_states(200):
@@ -105,6 +109,7 @@ def test_gravity_is_the_gradient_of_the_potential_energy():
                           - potential_energy_from_bodies(LOADED, np.zeros(3)), abs=1e-9)
 
 
+@pytest.mark.slow
 def test_dynamics_satisfy_lagranges_equations():
     """d/dt ∂T/∂q̇ − ∂T/∂q + ∂V/∂q = τ − F(q̇), with T and V built body by body."""
     params = LOADED
@@ -154,6 +159,7 @@ def test_tuning_rule_of_section_4_2_holds_on_a_grid():
     assert worst == pytest.approx(0.78, abs=0.01)
 
 
+@pytest.mark.slow
 def test_disturbance_is_eq_31():
     t = 0.123
     fast = 0.5 * math.sin(200 * math.pi * t)

@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.unit
+
 mujoco = pytest.importorskip('mujoco')
 
 MODELS_DIR = Path(__file__).resolve().parents[1] / 'anat_control' / 'arms' / 'models'
@@ -262,6 +264,7 @@ def test_known_flange_positions():
                                [0.088, 0.0, 0.333 + 0.316 + 0.384 - 0.107], atol=1e-12)
 
 
+@pytest.mark.slow
 def test_gravity_and_mass_matrix_match_the_source_inertials(arm):
     _, m, spec = arm
     n = m.nv

@@ -17,6 +17,8 @@ import yaml
 from anat_control.bag.reader import BagFormatError, read_bag
 from anat_control.bag.writer import BagWriter
 
+pytestmark = pytest.mark.unit
+
 STORE = get_typestore(Stores.ROS2_JAZZY)
 T = STORE.types
 JOINT_STATE = 'sensor_msgs/msg/JointState'
@@ -76,6 +78,7 @@ def mcap_file(bag_dir: Path) -> Path:
 
 @pytest.mark.parametrize('names', [('a',), ('joint_1', 'joint_2', 'joint_3'),
                                    tuple(f'j{k}' for k in range(7))])
+@pytest.mark.slow
 def test_round_trip_bulk_decodes_joint_states_and_arrays(tmp_path, names):
     count = 250
     bag_dir = write_bag(tmp_path / 'bag', count, names=names, m=len(names) + 1)
@@ -102,6 +105,7 @@ def test_round_trip_bulk_decodes_joint_states_and_arrays(tmp_path, names):
     np.testing.assert_array_equal(commands['data'], np.linspace(0, 1, n + 1) * i)
 
 
+@pytest.mark.slow
 def test_rosbags_anyreader_reads_the_bag(tmp_path):
     bag_dir = write_bag(tmp_path / 'bag', 120)
     with AnyReader([bag_dir]) as reader:
@@ -197,6 +201,7 @@ def test_log_time_and_wall_time_both_close_chunks(tmp_path):
 
 
 @pytest.mark.parametrize('fraction', [0.3, 0.7, 0.95])
+@pytest.mark.slow
 def test_cut_file_reads_up_to_the_cut(tmp_path, fraction):
     bag_dir = write_bag(tmp_path / 'bag', 400)
     data = mcap_file(bag_dir).read_bytes()
@@ -227,6 +232,7 @@ def _assert_same_fields(bulk, each):
         np.testing.assert_array_equal(bulk[name], each[name], err_msg=name)
 
 
+@pytest.mark.slow
 def test_bulk_decoder_equals_per_message_decoding(tmp_path):
     path = tmp_path / 'bag'
     imu_type = 'sensor_msgs/msg/Imu'
@@ -360,6 +366,7 @@ def test_clear_errors(tmp_path):
         read_bag(bag_dir)['/joint_states']['nope']
 
 
+@pytest.mark.slow
 def test_every_cut_point_reads_what_mcap_streams(tmp_path):
     """Cut anywhere (inside a chunk, between a chunk and its index, inside an index)."""
     bag_dir = write_bag(tmp_path / 'bag', 150, flush_interval_s=0.1)
@@ -421,6 +428,7 @@ def test_corrupt_chunk_is_skipped_with_a_warning_when_verifying_crcs(tmp_path):
 
 
 @pytest.mark.parametrize('compression', ['none', 'zstd'])
+@pytest.mark.slow
 def test_corrupt_bytes_never_crash_the_reader(tmp_path, compression):
     """Random byte flips and cuts: a result with warnings, or BagFormatError, nothing else."""
     data = mcap_file(write_bag(tmp_path / 'bag', 100, compression=compression,
@@ -508,6 +516,7 @@ def test_chunk_whose_message_index_was_cut_off_is_read_from_the_chunk(tmp_path, 
 
 @pytest.mark.parametrize('damage', ['offset_shifted', 'offset_repeated', 'offset_past_end',
                                     'wrong_channel', 'length_cut'])
+@pytest.mark.slow
 def test_a_wrong_message_index_falls_back_to_the_chunk_itself(tmp_path, damage):
     bag_dir = write_bag(tmp_path / 'bag', 150, flush_interval_s=0.2)
     path = mcap_file(bag_dir)
@@ -567,6 +576,7 @@ def test_a_malformed_record_costs_a_warning_not_the_rest_of_the_file(tmp_path):
             np.testing.assert_array_equal(contents[topic][name], values[outside])
 
 
+@pytest.mark.slow
 def test_library_and_numpy_parsing_of_message_indexes_agree(tmp_path, monkeypatch):
     from anat_control.bag import mcap_scan
 

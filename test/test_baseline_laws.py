@@ -19,6 +19,8 @@ from anat_control.sim.scenario import PAPER_Q0, Scenario, get_scenario
 from anat_control.sim.simulate import simulate
 from anat_control.tuning.robustness import simulate_computed_torque
 
+pytestmark = pytest.mark.unit
+
 # --- STA-TDE --------------------------------------------------------------------------------
 
 def numpy_sta(samples, lam, k1, k2, m_bar, tau_init):
@@ -100,6 +102,7 @@ def test_a_refused_sample_leaves_the_sta_integral_term_untouched(bad):
         np.testing.assert_array_equal(law.update(*sample), twin.update(*sample))
 
 
+@pytest.mark.slow
 def test_sta_tracks_anat3_on_the_paper_scenario_with_a_smooth_torque():
     scenario = get_scenario('paper')
     sta = metrics.compute(simulate(scenario, LawSettings(law='sta')))
@@ -122,6 +125,7 @@ def hold_scenario(q_ref, q0=None, **changes):
 
 
 @pytest.mark.parametrize('arm', ['anat3', 'panda'])
+@pytest.mark.slow
 def test_the_nominal_model_is_the_plants_arm_scaled_by_its_stated_error(arm):
     plant_arm = load_arm(arm)
     n = plant_arm.n_joints
@@ -145,6 +149,7 @@ def test_the_nominal_model_is_the_plants_arm_scaled_by_its_stated_error(arm):
 
 
 @pytest.mark.parametrize('arm', ['anat3', 'panda'])
+@pytest.mark.slow
 def test_computed_torque_with_the_exact_model_holds_a_pose_to_machine_precision(arm):
     q_ref = PAPER_Q0 if arm == 'anat3' else tuple(load_arm(arm).q)
     scenario = hold_scenario(q_ref, arm=arm, inner_step=None if arm != 'anat3' else 5e-4)
@@ -175,6 +180,7 @@ def test_computed_torque_error_decays_as_its_sampled_pd_says():
     assert np.max(np.abs(trace.eps[-1])) < 1e-4 * np.max(np.abs(offset))
 
 
+@pytest.mark.slow
 def test_a_stated_model_error_makes_computed_torque_track_worse():
     scenario = get_scenario('paper', disturbance_scale=0.0, duration=8.0)
     rms = {e: max(metrics.compute(simulate_computed_torque(

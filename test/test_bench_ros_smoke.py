@@ -6,6 +6,10 @@ from pathlib import Path
 import subprocess
 import sys
 
+import pytest
+
+pytestmark = [pytest.mark.dds, pytest.mark.slow]
+
 ROOT = Path(__file__).resolve().parents[1]
 FIGURE_KEYS = {'unit', 'median', 'p10', 'p90', 'p99', 'mean', 'min', 'max', 'n', 'target',
                'target_stat', 'better', 'pass', 'role'}

@@ -5,6 +5,10 @@ from pathlib import Path
 import subprocess
 import sys
 
+import pytest
+
+pytestmark = [pytest.mark.unit, pytest.mark.slow]
+
 ROOT = Path(__file__).resolve().parents[1]
 FIGURE_KEYS = {'unit', 'median', 'p10', 'p90', 'repeats', 'target', 'better', 'pass'}
 

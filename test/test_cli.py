@@ -15,6 +15,8 @@ import pytest
 
 from anat_control.tuning import engine
 
+pytestmark = pytest.mark.unit
+
 BAD_INPUTS = {
     'simulate': [
         ['--arm', 'no_such_arm'], ['--arm', 'missing.urdf'], ['--law', 'pid'],
@@ -60,6 +62,7 @@ def test_a_bad_input_is_one_line_and_exit_code_2(tool, argv, tmp_path, monkeypat
 
 
 @pytest.mark.parametrize('tool', ['tune', 'robustness'])
+@pytest.mark.slow
 def test_an_unreachable_scheduler_is_one_line_and_exit_code_2(tool, tmp_path, monkeypatch,
                                                              capsys):
     monkeypatch.chdir(tmp_path)

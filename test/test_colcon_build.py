@@ -15,7 +15,11 @@ import shutil
 import subprocess
 import sys
 
+import pytest
+
 from anat_control.tools.processes import stop
+
+pytestmark = [pytest.mark.colcon, pytest.mark.slow]
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = 'anat_control'

@@ -39,6 +39,8 @@ from anat_control.laws import LAW_PARAMETERS, LawSettings
 from anat_control.sim.scenario import fit_perturbation, get_scenario
 from anat_control.sim.simulate import simulate
 
+pytestmark = pytest.mark.unit
+
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / 'config'
 ARM_FILES = sorted((CONFIG / 'arms').glob('*.yaml'))
@@ -66,6 +68,7 @@ def test_every_arm_has_a_file_and_anat_yaml_is_the_anat3_file():
 
 
 @pytest.mark.parametrize('path', [*ARM_FILES, CONFIG / 'anat.yaml'], ids=lambda p: p.name)
+@pytest.mark.slow
 def test_every_parameter_file_is_known_to_the_definitions_and_valid(path):
     nodes = check_parameter_file(path)  # every node, key and value; then built together
     assert set(nodes) == set(NODE_PARAMETERS)
@@ -261,6 +264,7 @@ def test_a_per_joint_value_given_as_one_number_applies_to_every_joint():
 
 # --- presets and files compose ----------------------------------------------------------------
 @pytest.mark.parametrize('scenario', ['paper', 'robust', 'quintic', 'fast'])
+@pytest.mark.slow
 def test_the_anat3_file_with_a_scenario_is_exactly_that_preset(scenario):
     plant = load_parameter_file(CONFIG / 'anat.yaml')['plant']
     built = plant_scenario({**plant, 'scenario': scenario})

@@ -133,6 +133,8 @@ def jazzy_hashes(tmp_path_factory) -> dict:
     return hashes
 
 
+@pytest.mark.unit
+@pytest.mark.slow
 def test_installed_type_descriptions_have_the_jazzy_hashes(jazzy_hashes):
     share = _share('control_msgs')
     installed = {}
@@ -151,6 +153,7 @@ def test_installed_type_descriptions_have_the_jazzy_hashes(jazzy_hashes):
         assert installed.get(name) == jazzy_hashes[name], name
 
 
+@pytest.mark.dds
 def test_a_publisher_announces_the_jazzy_hash(jazzy_hashes):
     """The hash the built C type support gives DDS (what a ROS install's node compares)."""
     from control_msgs.msg import JointTrajectoryControllerState
@@ -170,6 +173,8 @@ def test_a_publisher_announces_the_jazzy_hash(jazzy_hashes):
         announced, sys.prefix)
 
 
+@pytest.mark.unit
+@pytest.mark.slow
 def test_a_bag_writer_stores_the_jazzy_hash(jazzy_hashes):
     """rosbags ships no control_msgs: the writer takes the installed definition (the schema a
     bag of ~/controller_state carries) and gives the Jazzy type hash."""

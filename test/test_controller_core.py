@@ -34,6 +34,8 @@ from anat_control.sim.plant import Plant, SampleClock
 from anat_control.sim.scenario import get_scenario
 from anat_control.sim.simulate import simulate
 
+pytestmark = pytest.mark.unit
+
 S = 1_000_000_000
 MS = 1_000_000
 T0 = 1_765_000_000 * S + 123_456_789   # a wall-clock-like stamp, far from 0
@@ -144,6 +146,7 @@ def assert_same_commands(a, b):
 
 @pytest.mark.parametrize('mode', ['hold', 'trajectory', 'sinusoid'])
 @pytest.mark.parametrize('bad,reason,match', BAD_STATES)
+@pytest.mark.slow
 def test_a_refused_state_changes_nothing(mode, bad, reason, match):
     options = {'sinusoid': {'reference_settings': {'offset': tuple(Q0)}},
                'trajectory': {'trajectory_settings': TrajectorySettings(J3, path_tolerance=0.05)},
@@ -317,6 +320,7 @@ def test_trajectory_accepted_followed_without_a_step_and_succeeded():
     assert core.drain_statuses() == []
 
 
+@pytest.mark.slow
 def test_offline_waypoints_are_the_reference_the_core_follows():
     """FollowedWaypoints (tune --reference FILE, offline) gives the q_d, q̇_d, q̈_d the core
     gives in trajectory mode when the arm holds its start and the goal comes at t = 1 s: a
@@ -393,6 +397,7 @@ def test_a_path_tolerance_violation_aborts_and_holds_the_measured_pose():
 # --- the paper's scenario: bit for bit the offline simulator ---------------------------------
 @pytest.mark.parametrize('name,law', [('paper', 'ntsosm'), ('robust', 'ntsosm'),
                                       ('quintic', 'smc'), ('paper', 'tdc')])
+@pytest.mark.slow
 def test_the_core_on_the_plant_is_the_offline_simulator(name, law):
     scenario = get_scenario(name, duration=3.0)
     settings = LawSettings(law=law)
@@ -880,6 +885,7 @@ def test_every_restart_starts_the_tde_from_the_fresh_state_s_measured_effort(how
 
 
 @pytest.mark.parametrize('arm', ['anat3', 'ur5e', 'panda'])
+@pytest.mark.slow
 def test_the_shipped_arms_hold_then_follow_a_trajectory_offline(arm):
     """Issue 7 on every shipped arm, offline (the core drives the simulated plant as the node
     does over DDS): in trajectory mode the arm holds its pose within 1e-3 rad for 2 s under

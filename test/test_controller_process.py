@@ -34,6 +34,8 @@ from support.processes import (
 from anat_control import topics
 from anat_control.tools.bringup import recorded_counts
 
+pytestmark = pytest.mark.dds
+
 Q0 = (0.6, -0.4, 0.5)
 HOLD_TOLERANCE = 1e-3        # rad: no joint moves more in the first 3 s of hold
 FIRST_TORQUE_MARGIN = 0.2    # the first torque ≤ 1.2 × the steady holding torque

@@ -12,6 +12,8 @@ from anat_control.laws import LawSettings
 from anat_control.sim.scenario import get_scenario
 from anat_control.sim.simulate import simulate
 
+pytestmark = pytest.mark.unit
+
 SETTLE_S = 5.0
 #: What a driver that reports the torque that acted makes possible (docs/delay.md).
 ALIGNED = {'tde_torque': 'measured', 'delay_compensation': 'predict'}
@@ -43,6 +45,7 @@ def test_the_new_options_leave_the_papers_run_bit_identical():
         np.testing.assert_array_equal(trace.q, paper.q, err_msg=str(options))
 
 
+@pytest.mark.slow
 def test_the_supervisor_changes_nothing_on_an_arm_that_is_its_model():
     """The shipped UR5e file on its own model: no measured gain above the band, so no event
     and the run of the law alone, to the bit. (On ANAT-3 the paper's eq. (31) disturbance
@@ -70,6 +73,7 @@ def test_a_delayed_plant_applies_each_command_d_samples_late():
 
 
 @pytest.mark.parametrize('arm', ['ur5e', 'panda'])
+@pytest.mark.slow
 def test_the_shipped_files_track_one_sample_late_with_the_aligned_tde(arm):
     """The issue's targets, one sample of actuation delay: RMS after 5 s ≤ 2e-3 rad on every
     joint at 100 Hz, ≤ 1e-5 at 1 kHz, with the TDE taking the torque that acted and the
@@ -82,6 +86,7 @@ def test_the_shipped_files_track_one_sample_late_with_the_aligned_tde(arm):
 
 
 @pytest.mark.parametrize('delay', [0, 1])
+@pytest.mark.slow
 def test_the_supervisor_settles_a_wrist_whose_mbar_is_six_times_too_large(delay):
     """M̄ × 6 on the UR5e's last wrist joint puts its TDE gain (0.3 in the shipped file) at
     1.8, above the band (× 3 stays inside it): without the supervisor the arm oscillates;
@@ -116,6 +121,7 @@ def test_the_supervisor_stops_when_its_floor_is_not_enough():
     assert trace.t[-1] < 0.5 and np.all(np.isfinite(trace.tau))
 
 
+@pytest.mark.slow
 def test_mbar_from_the_model_follows_the_pose_and_needs_the_model():
     """m_bar_source model: M̄ = s · diag(M(q)) of the model file at every sample (the arm's
     own model here: its TDE gains are then s on the diagonal)."""

@@ -31,6 +31,8 @@ from anat_control.tuning.delay_band import (
 )
 from anat_control.tuning.rule import ntsosm_pd_gains, stable_tde_gains, tde_loop_matrix
 
+pytestmark = pytest.mark.unit
+
 LAMBDA1, LAMBDA3 = 5.0, 30.0
 BENCH = Path(__file__).resolve().parents[1] / 'bench'
 
@@ -74,6 +76,7 @@ def simulate(r, period, kd, kp, delay, variant, samples=2000, mass=2.0, load=3.0
 
 
 @pytest.mark.parametrize('variant', VARIANTS)
+@pytest.mark.slow
 def test_no_delay_is_the_loop_and_band_of_hold_md(variant):
     for r, h, c in ((0.3, 0.01, 5.0), (1.2, 0.002, 45.0), (0.05, 0.001, 130.0)):
         kd, kp = pd_gains(c)
@@ -109,6 +112,7 @@ def test_exact_prediction_leaves_the_loop_of_no_delay_and_d_poles_at_zero():
 
 
 @pytest.mark.parametrize('delay', [0, 1, 2, 3])
+@pytest.mark.slow
 def test_the_pure_tde_loop_with_the_commanded_torque_is_stable_below_2_sin(delay):
     limit = 2.0 * math.sin(math.pi / (2.0 * (2 * delay + 1)))
     assert pure_tde_limit(delay, 'commanded') == pytest.approx(limit, rel=1e-15)
@@ -130,6 +134,7 @@ def test_the_pure_tde_loop_with_the_commanded_torque_is_stable_below_2_sin(delay
     assert math.isnan(band.high) or band.high < limit
 
 
+@pytest.mark.slow
 def test_the_band_is_an_interval_and_shrinks_with_the_delay():
     for h in (0.01, 0.001):
         for variant in VARIANTS:
@@ -150,6 +155,7 @@ CASES += [(0.01, 45.0, 1, 'delayed'), (0.001, 5.0, 1, 'commanded'),
 
 
 @pytest.mark.parametrize('period, c, delay, variant', CASES)
+@pytest.mark.slow
 def test_a_direct_simulation_decays_inside_the_band_and_grows_outside(period, c, delay,
                                                                       variant):
     low, high = stable_band(period, LAMBDA1, LAMBDA3, c=c, delay_samples=delay,
@@ -174,6 +180,7 @@ def test_a_direct_simulation_decays_inside_the_band_and_grows_outside(period, c,
 
 
 @pytest.mark.parametrize('variant', VARIANTS)
+@pytest.mark.slow
 def test_anat3_held_with_a_one_sample_delay_is_stable_where_the_band_says(variant,
                                                                          monkeypatch):
     # The package's simulator (ANAT-3 one sample late, TDC with the loop's PD gains at
@@ -193,6 +200,7 @@ def test_anat3_held_with_a_one_sample_delay_is_stable_where_the_band_says(varian
         assert (growth < 0) == inside, (scale, growth)
 
 
+@pytest.mark.slow
 def test_the_held_acceleration_prediction_widens_the_low_end_on_anat3_two_samples_late(
         monkeypatch):
     # 100 Hz, d = 2: at a scale below B's low end and above C′'s, the law's predict option
@@ -211,6 +219,7 @@ def test_the_held_acceleration_prediction_widens_the_low_end_on_anat3_two_sample
 
 
 @pytest.mark.parametrize('tde_torque, compensation', sorted(LAW_VARIANTS))
+@pytest.mark.slow
 def test_the_bench_hold_is_the_simulator_run_and_the_law_options_are_their_variants(
         tde_torque, compensation, monkeypatch):
     # The bench's hold loop is simulate()'s to the bit, and with the plant reporting the torque
@@ -232,6 +241,7 @@ def test_the_bench_hold_is_the_simulator_run_and_the_law_options_are_their_varia
     assert np.array_equal(trace.q, same.q) and np.array_equal(trace.tau, same.tau)
 
 
+@pytest.mark.slow
 def test_the_terminal_gain_bound_is_hold_md_s_at_no_delay_and_keeps_the_range_stable():
     for gains in ((0.216, 1.265), (0.150, 1.006), (0.120, 1.065)):   # hold.md §6's arms
         for h in (0.01, 0.002):
@@ -252,6 +262,7 @@ def test_the_terminal_gain_bound_is_hold_md_s_at_no_delay_and_keeps_the_range_st
 
 
 @pytest.mark.parametrize('variant', ['delayed', 'held_acceleration'])
+@pytest.mark.slow
 def test_the_scaled_gain_bound_is_where_no_factor_on_m_bar_fits_any_more(variant):
     # The UR5e file's range of r (docs/hold.md §6), 100 Hz, one sample late.
     gains = (0.150, 1.006)

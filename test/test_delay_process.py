@@ -10,11 +10,14 @@ track.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from support.processes import EXACT, START_TIMEOUT_S, probed_lockstep_states
 
 from anat_control.configuration import arm_file, controller_reference, offline_run
 from anat_control.configuration.files import check_parameter_file
 from anat_control.sim.simulate import simulate
+
+pytestmark = pytest.mark.dds
 
 DURATION_S = 6.0
 SETTLE_S = 5.0

@@ -21,6 +21,8 @@ from anat_control.control.diagnostics import (
 )
 from anat_control.reference.trajectory import TrajectorySettings, goal_to_pose
 
+pytestmark = pytest.mark.unit
+
 S = 1_000_000_000
 MS = 1_000_000
 T0 = 1_765_000_000 * S

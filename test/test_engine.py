@@ -8,6 +8,8 @@ from anat_control.sim.montecarlo import RunMetrics, monte_carlo_set, run_specs
 from anat_control.sim.scenario import get_scenario
 from anat_control.tuning.engine import Engine, chunks, echo, run_specs_task
 
+pytestmark = [pytest.mark.unit, pytest.mark.slow]
+
 SETTLE = 1.0
 
 

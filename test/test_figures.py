@@ -8,6 +8,8 @@ import pytest
 from anat_control.analysis import figures
 from anat_control.analysis.trace import Trace
 
+pytestmark = pytest.mark.unit
+
 PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
 GAINS = {'lam1': [5.0, 5.0, 5.0], 'lam2': 2.0, 'alpha': 0.25, 'beta': 0.4}
 
@@ -41,6 +43,7 @@ def assert_png(path):
     assert len(data) > 10_000, f'{path} is suspiciously small ({len(data)} bytes)'
 
 
+@pytest.mark.slow
 def test_write_all_writes_every_figure_and_closes_them(tmp_path):
     traces = {law: synthetic_run(law) for law in ('ntsosm', 'smc', 'tdc')}
     paths = figures.write_all(traces, tmp_path / 'figs', gains=GAINS)
@@ -54,6 +57,7 @@ def test_write_all_writes_every_figure_and_closes_them(tmp_path):
 
 
 @pytest.mark.parametrize('n_joints', [1, 6, 7])
+@pytest.mark.slow
 def test_any_number_of_joints_gets_one_panel_each(tmp_path, n_joints):
     traces = {law: synthetic_run(law, n_joints=n_joints) for law in ('ntsosm', 'smc')}
     paths = figures.write_all(traces, tmp_path, gains={**GAINS, 'lam1': 5.0})
@@ -67,6 +71,7 @@ def test_any_number_of_joints_gets_one_panel_each(tmp_path, n_joints):
     assert plt.get_fignums() == []
 
 
+@pytest.mark.slow
 def test_single_law_takes_phase_gains_from_settings_and_has_no_comparison(tmp_path):
     traces = {'ntsosm': synthetic_run('ntsosm', settings={'gains': {**GAINS, 'K': 2.0}})}
     names = {p.name for p in figures.write_all(traces, tmp_path)}
@@ -75,6 +80,7 @@ def test_single_law_takes_phase_gains_from_settings_and_has_no_comparison(tmp_pa
     assert plt.get_fignums() == []
 
 
+@pytest.mark.slow
 def test_phase_plane_is_skipped_without_gains_and_rejects_incomplete_gains(tmp_path):
     traces = {'ntsosm': synthetic_run('ntsosm')}
     assert 'ntsosm_phase.png' not in {p.name for p in figures.write_all(traces, tmp_path)}
@@ -83,6 +89,7 @@ def test_phase_plane_is_skipped_without_gains_and_rejects_incomplete_gains(tmp_p
     assert plt.get_fignums() == []
 
 
+@pytest.mark.slow
 def test_plot_sliding_skips_a_law_without_sliding_variables(tmp_path):
     path = tmp_path / 'tdc_sliding.png'
     assert figures.plot_sliding(synthetic_run('tdc'), path) is None
@@ -91,11 +98,13 @@ def test_plot_sliding_skips_a_law_without_sliding_variables(tmp_path):
     assert plt.get_fignums() == []
 
 
+@pytest.mark.slow
 def test_short_run_without_steady_state_still_plots(tmp_path):
     assert_png(figures.plot_error(synthetic_run('ntsosm', duration=3.0), tmp_path / 'e.png'))
     assert plt.get_fignums() == []
 
 
+@pytest.mark.slow
 def test_figure_is_closed_when_saving_fails(tmp_path):
     with pytest.raises(FileNotFoundError):
         figures.plot_torque(synthetic_run('smc'), tmp_path / 'missing_dir' / 'torque.png')
@@ -121,6 +130,7 @@ def drop_samples(trace: Trace, start_s: float, end_s: float) -> Trace:
                  joint_names=trace.joint_names, law=trace.law, settings=trace.settings)
 
 
+@pytest.mark.slow
 def test_a_gap_in_the_samples_is_listed_and_drawn_as_a_gap(tmp_path):
     from anat_control.analysis import metrics
 
@@ -161,6 +171,7 @@ def _record_saved(monkeypatch) -> list[dict]:
     return saved
 
 
+@pytest.mark.slow
 def test_figures_say_arm_law_and_scenario_with_units_and_legends_outside(tmp_path,
                                                                         monkeypatch):
     saved = _record_saved(monkeypatch)
@@ -186,6 +197,7 @@ def test_figures_say_arm_law_and_scenario_with_units_and_legends_outside(tmp_pat
     assert 'first' in tracking['axes'][1]['title']
 
 
+@pytest.mark.slow
 def test_the_chattering_law_is_drawn_under_the_others_and_translucent(tmp_path, monkeypatch):
     import matplotlib.axes
 
@@ -205,6 +217,7 @@ def test_the_chattering_law_is_drawn_under_the_others_and_translucent(tmp_path, 
     assert max(k['zorder'] for k in smc) < min(k['zorder'] for k in others)
 
 
+@pytest.mark.slow
 def test_lab_figures_have_titles_and_labelled_colour_bars(tmp_path, monkeypatch):
     from anat_control.tuning import report, robustness
     from anat_control.tuning.engine import Engine

@@ -49,6 +49,8 @@ from anat_control.reference.trajectory import (
 )
 from anat_control.topics import RECORDED_TOPICS
 
+pytestmark = pytest.mark.dds
+
 TRACKING_RMS = 2e-3     # rad, the bound on RMS |ε| of a 3-point goal
 HOLD_TOLERANCE = 1e-3   # rad, how far the arm may move once it holds after an abort
 RESULT_TIMEOUT_S = 30.0

@@ -21,6 +21,8 @@ from anat_control.reference.trajectory import (
     TrajectoryRefused,
 )
 
+pytestmark = pytest.mark.unit
+
 
 def with_tolerances(**tolerances) -> TrajectoryGoal:
     goal = cubic_goal()

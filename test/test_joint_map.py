@@ -7,6 +7,8 @@ import pytest
 
 from anat_control.control.joint_map import JointMap, JointStateError
 
+pytestmark = pytest.mark.unit
+
 JOINTS = ('joint1', 'joint2', 'joint3')
 
 

@@ -4,8 +4,11 @@ import math
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from anat_control.json_values import finite_or_none, inf_from_none, to_json
+
+pytestmark = pytest.mark.unit
 
 
 def test_non_finite_floats_are_written_as_null_and_read_back_as_inf():

@@ -29,6 +29,8 @@ from anat_control.sim.scenario import Scenario, get_scenario
 from anat_control.sim.simulate import simulate
 from anat_control.tuning.rule import ntsosm_pd_gains, tde_gains, tde_loop_radius
 
+pytestmark = pytest.mark.unit
+
 ZERO = np.zeros(1)
 
 
@@ -73,6 +75,7 @@ def test_literal_integration_constant_starts_from_tau_init():
     assert np.all(np.abs(step - tau0) > 0.1)  # S(0) = 0 costs a torque step M̄ W(0)
 
 
+@pytest.mark.slow
 def test_reaching_phase_follows_the_integration_constant_and_eq_20():
     """Literal c = W(0): S(0) = −W(0), and S reaches 0 within |S(0)|/K (eq. 20, δ ≈ 0).
 
@@ -393,6 +396,7 @@ step_row = _kernels(tde.source_stamp(__file__))
 '''
 
 
+@pytest.mark.slow
 def test_a_new_law_is_one_module_on_the_shared_tde_part(tmp_path, monkeypatch):
     """What a law module must define, checked by the registry, and the TDE it gets."""
     (tmp_path / 'feedforward_law.py').write_text(FEEDFORWARD_LAW)

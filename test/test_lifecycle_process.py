@@ -28,6 +28,8 @@ from anat_control import topics
 from anat_control.nodes.lifecycle_client import LifecycleClient, LifecycleError
 from anat_control.paths import config_file
 
+pytestmark = pytest.mark.dds
+
 COMMANDS = topics.EFFORT_COMMANDS_TOPIC
 REFERENCE = topics.REFERENCE_TOPIC
 STATES = topics.JOINT_STATES_TOPIC

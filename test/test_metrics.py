@@ -10,6 +10,8 @@ import pytest
 from anat_control.analysis import metrics
 from anat_control.analysis.trace import Trace
 
+pytestmark = pytest.mark.unit
+
 DT = 1e-3
 JOINTS = ['joint1', 'joint2', 'joint3']
 

@@ -23,6 +23,8 @@ from anat_control.sim.montecarlo import (
 from anat_control.sim.scenario import get_scenario
 from anat_control.sim.simulate import simulate
 
+pytestmark = pytest.mark.unit
+
 SETTLE = 1.0
 PERTURBED = RunSpec(payload_mass=0.3, viscous_friction=0.2, coulomb_friction=(0.1, 0.2, 0.05),
                     noise_q_std=1e-4, noise_dq_std=1e-3, jitter_std=4e-4,
@@ -35,6 +37,7 @@ def _same_metrics(a: RunMetrics, b: RunMetrics) -> bool:
 
 
 @pytest.mark.parametrize('preset', ['paper', 'robust', 'quintic'])
+@pytest.mark.slow
 def test_compiled_run_is_the_simulate_trace_bit_for_bit(preset):
     """No delay: the compiled loop gives simulate()'s ε and τ exactly, for the spec's
     scenario (payload, friction, noise, jitter and rate added to the preset's)."""
@@ -51,6 +54,7 @@ def test_compiled_run_is_the_simulate_trace_bit_for_bit(preset):
             np.testing.assert_allclose(getattr(result, ours)[0], expected[theirs], rtol=1e-12)
 
 
+@pytest.mark.slow
 def test_a_run_does_not_depend_on_its_batch():
     """The same spec alone, first, last and past a chunk boundary of a larger batch."""
     scenario = get_scenario('paper', duration=1.5)
@@ -70,6 +74,7 @@ def _rows(result: RunMetrics, rows) -> RunMetrics:
 
 
 @pytest.mark.parametrize('law', ['ntsosm', 'smc'])
+@pytest.mark.slow
 def test_compiled_loop_matches_the_plant_loop_with_a_delay(law):
     """A one-sample delay (not a Scenario field) and two registry laws of different state
     layouts (each law compiles a loop of its own: the others are left out for time): the
@@ -120,6 +125,7 @@ def test_a_divergent_run_is_a_result_not_an_exception():
     assert result.to_dict()['rms_after'][1] == [None, None, None]
 
 
+@pytest.mark.slow
 def test_rk4_unrolled_is_rk4_hold_bit_for_bit():
     rng = np.random.default_rng(4)
     for _ in range(400):
@@ -194,6 +200,7 @@ def test_metrics_round_trip_and_concatenate():
         run_specs(scenario, LawSettings(), [{'payload_mass': 1.0}])
 
 
+@pytest.mark.slow
 def test_mujoco_arm_runs_run_by_run_like_simulate():
     """The UR5e of its parameter file: a perturbed spec gives simulate()'s metrics of the
     spec's scenario; a delay runs too."""

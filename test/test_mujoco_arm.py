@@ -16,6 +16,8 @@ from anat_control.arms.base import ArmPerturbation
 from anat_control.arms.disturbance import disturbance
 from anat_control.arms.mujoco_arm import MujocoArm
 
+pytestmark = pytest.mark.unit
+
 MODELS = Path(__file__).resolve().parent.parent / 'anat_control' / 'arms' / 'models'
 G = 9.81
 
@@ -252,6 +254,7 @@ def test_mass_matrix_leaves_the_state_alone(urdf):
     ('rk4', 1e-6, 1e-7),            # 4th order: as the closed-form RK4 at the same step
     ('implicitfast', 2e-2, 1e-2),   # the default, 1st order: ~1 % energy error in 1 s
 ])
+@pytest.mark.slow
 def test_free_fall_conserves_energy_and_matches_closed_form_ode(tmp_path, integrator,
                                                                 energy_tol, state_tol):
     arm = MujocoArm(_write(tmp_path, 'free.urdf', two_link_urdf(damping=(0, 0), limited=False)),
@@ -270,6 +273,7 @@ def test_free_fall_conserves_energy_and_matches_closed_form_ode(tmp_path, integr
     np.testing.assert_allclose(arm.dq, dq, atol=10 * state_tol)
 
 
+@pytest.mark.slow
 def test_damping_from_the_file_and_the_disturbance_per_step(urdf):
     """With the file's damping and eq. (31) held over each 1 ms step from its start."""
     arm = MujocoArm(urdf, integrator='rk4')
@@ -382,6 +386,7 @@ def test_determinism_bit_identical(urdf):
 
 
 @pytest.mark.parametrize('integrator', ['rk4', 'implicitfast', 'implicit', 'euler'])
+@pytest.mark.slow
 def test_integrators_agree_roughly(urdf, integrator):
     taus = [[6.0, -1.0]] * 30
     reference = _run(MujocoArm(urdf, max_step=1e-4, integrator='rk4'), [0.3, 0.5], taus)
@@ -487,6 +492,7 @@ def test_bad_arguments(urdf):
 # --- the shipped arms -----------------------------------------------------------------------
 
 @pytest.mark.parametrize('model, joints', [('ur5e.xml', 6), ('panda.xml', 7)])
+@pytest.mark.slow
 def test_shipped_arm_holds_still_with_gravity_compensation(model, joints):
     path = MODELS / model
     if not path.is_file():

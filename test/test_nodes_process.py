@@ -53,6 +53,8 @@ from anat_control.configuration import arm_file, offline_run
 from anat_control.sim.scenario import get_scenario
 from anat_control.sim.simulate import simulate
 
+pytestmark = pytest.mark.dds
+
 
 # --- 1. lockstep: the same trajectory as offline ------------------------------------------
 def check_no_lockstep_timeout(plant: LogFile) -> None:
@@ -192,7 +194,12 @@ def test_realtime_bringup_answers_states_and_tracks_like_offline(nodes, tmp_path
     first, last = signals.stamp_ns[0], signals.stamp_ns[-1]
     window = states.stamp_ns[(states.stamp_ns >= first) & (states.stamp_ns <= last)]
     answered_share = np.isin(window, signals.stamp_ns).mean()
+    # Real time: the plant's wall timer publishes ~97 Hz of its 100 (skipped periods); 0.9 of
+    # 10 s of states leaves another 0.7 s of skipped ticks for the pauses of a loaded VM.
     assert window.size >= 0.9 * 10.0 * RATE_HZ, window.size
+    # The controller answers the newest of the states waiting at once: a pause of d s of its
+    # process leaves about d x 100 of them unanswered (superseded or stale). A healthy run
+    # answers all but ~1 in 1000 (docs/network.md); 1 % leaves 0.1 s of such pauses per run.
     assert answered_share >= 0.99, f'{answered_share:.2%} of {window.size} states answered'
     answered = count_in_log(controller, r'answered (\d+) states')
     assert np.all(np.diff(signals.stamp_ns) > 0)
@@ -349,6 +356,9 @@ def test_controller_stops_commanding_when_states_stop(nodes):
         last_answer = max(m['t'] for m in probe.messages('/anat_controller/signals')
                           if m['t'] <= warning[0][0])
         latencies.append(warning[0][0] - last_answer)
+        # state_timeout_s 0.1 after the last answer, on the controller's timer: measured
+        # 0.10-0.11 s (docs/network.md's fault table); 1 s leaves 0.9 s for a pause of the
+        # controller's process on a loaded machine, and still fails a timeout that never fires
         assert latencies[-1] <= 1.0, \
             f'"no joint state" {latencies[-1]:.2f} s after the last answer'
         # One zero command (on_state_timeout: zero), then silence until states come back.
@@ -470,6 +480,10 @@ def test_plant_applies_zero_torque_or_brakes_and_keeps_publishing_when_commands_
     warning = wait_until(lambda: plant.events('no command for', since=killed), 5.0,
                          'the plant noticing the lost controller', watch=[plant])
     stamp = warning[0][0]
+    # command_timeout_s (0.5 s) after the last command, which came within a period of the
+    # kill: measured 0.50-0.51 s (docs/network.md). Both ends are this host's wall clock (the
+    # log line's stamp, time.time()); 0.4 catches a timeout counted from before the last
+    # command, 1.5 leaves 1 s for a pause of the plant's process.
     assert 0.4 <= stamp - killed <= 1.5, f'"no command" {stamp - killed:.2f} s after the kill'
     assert ('applying zero torque' if on_timeout == 'zero_torque' else 'braking') \
         in warning[0][1]
@@ -519,6 +533,9 @@ def test_sigkilled_recorder_leaves_an_analysable_bag(nodes, tmp_path):
     recorded_s = killed - states.log_time_ns[0] * 1e-9
     lost_s = killed - states.log_time_ns[-1] * 1e-9
     assert contents.truncated  # no footer after SIGKILL: read up to the cut
+    # What a SIGKILL loses is what the recorder had not flushed: up to flush_interval_s (0.5
+    # s) of messages; 1.5 s leaves 1 s for a write delayed by the load (the timer skipped, the
+    # disk slow), and still fails a recorder that flushes only at exit.
     assert states.count >= (recorded_s - 1.5) * RATE_HZ, (states.count, recorded_s)
     assert lost_s <= 1.5, f'the last recorded state is {lost_s:.2f} s older than the kill'
     print(f'recorded {recorded_s:.2f} s, {states.count} states; the last {lost_s:.3f} s '

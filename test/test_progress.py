@@ -20,7 +20,11 @@ import sys
 import termios
 import time
 
+import pytest
+
 from anat_control.tuning.robustness import BUDGETS, LAB_LAWS, MAPS
+
+pytestmark = pytest.mark.unit
 
 FIRST_BAR_S = 5.0  # the bound, from the start of the process
 MOVED_S = 120.0    # the bar must count runs done well within the run (~30-60 s here)
@@ -50,6 +54,7 @@ def _stop(proc: subprocess.Popen) -> None:
             continue
 
 
+@pytest.mark.slow
 def test_robustness_full_shows_runs_done_elapsed_and_estimate_at_once(tmp_path):
     master, slave = pty.openpty()
     fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack('HHHH', 24, 80, 0, 0))
@@ -84,6 +89,7 @@ def test_robustness_full_shows_runs_done_elapsed_and_estimate_at_once(tmp_path):
     assert 'dashboard' in text  # where the cluster is said
 
 
+@pytest.mark.slow
 def test_no_bar_when_quiet_or_not_on_a_terminal(tmp_path):
     for quiet in ((), ('--quiet',)):
         proc = _robustness('--budget', 'small', '--scheduler', 'serial', '--laws', 'tdc',

@@ -26,6 +26,8 @@ from anat_control.control.qos import (
     command_subscription_qos,
 )
 
+pytestmark = pytest.mark.dds
+
 
 def profile(description: QosDescription) -> QoSProfile:
     """A description as rclpy's profile (what the nodes do)."""

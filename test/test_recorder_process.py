@@ -20,6 +20,8 @@ import yaml
 from anat_control.bag.reader import read_bag
 from anat_control.tools.processes import clean_shared_memory, stop
 
+pytestmark = pytest.mark.dds
+
 STARTUP_TIMEOUT_S = 20.0  # process start (~1 s) plus discovery (up to ~3 s), with margin
 
 

@@ -4,6 +4,8 @@ import pytest
 
 from anat_control.reference import QuinticMove, Sinusoid, make_reference
 
+pytestmark = pytest.mark.unit
+
 REFERENCES = [Sinusoid(), Sinusoid(amplitude=(0.2, -0.1), omega=3.0, offset=(0.1, 0.0)),
               QuinticMove(start=(0.0, 0.5, -0.2), goal=(1.0, -0.5, 0.3), duration=2.0,
                           t_start=0.5)]

@@ -23,6 +23,8 @@ from anat_control.tuning.robustness import (
     write_results,
 )
 
+pytestmark = pytest.mark.unit
+
 TINY = Budget('tiny', {'payload': (0.0, 1.0), 'friction': (0.0, 2.0), 'noise': (0.0, 2.0),
                        'rate': (100.0, 200.0)}, duration=6.0, chunk=3)
 
@@ -32,6 +34,7 @@ def tiny_result():
     return robustness_maps('anat3', TINY, engine=Engine('serial'))
 
 
+@pytest.mark.slow
 def test_a_2x2_map_runs_every_cell_of_every_law(tiny_result):
     result = tiny_result
     assert list(result['laws']) == list(LAB_LAWS)
@@ -49,6 +52,7 @@ def test_a_2x2_map_runs_every_cell_of_every_law(tiny_result):
         5 * grid(result, 'payload_friction', 'ntsosm', 'tv')[2][0, 0]
 
 
+@pytest.mark.slow
 def test_a_cell_is_the_run_the_simulator_gives_for_its_spec(tiny_result):
     scenario = get_scenario('paper', duration=TINY.duration)
     cells = {(c['map'], c['law'], c.get('rate'), c.get('noise'), c.get('payload'),
@@ -67,6 +71,7 @@ def test_a_cell_is_the_run_the_simulator_gives_for_its_spec(tiny_result):
         np.testing.assert_allclose(cell['tv_per_s'], expected['torque_tv_per_s'], rtol=1e-9)
 
 
+@pytest.mark.slow
 def test_the_lab_is_reproducible_whatever_the_chunking(tiny_result):
     again = robustness_maps('anat3', Budget(**{**TINY.__dict__, 'chunk': 1}),
                             laws=('ntsosm', 'ct'))
@@ -74,6 +79,7 @@ def test_the_lab_is_reproducible_whatever_the_chunking(tiny_result):
     assert json.dumps(again['cells']) == json.dumps(mine)
 
 
+@pytest.mark.slow
 def test_json_and_figures_are_written(tiny_result, tmp_path):
     written = write_results(tiny_result, tmp_path)
     data = json.loads(written['json'].read_text())
@@ -86,6 +92,7 @@ def test_json_and_figures_are_written(tiny_result, tmp_path):
         assert path.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and path.stat().st_size > 5000
 
 
+@pytest.mark.slow
 def test_a_divergent_cell_is_a_result_drawn_as_a_cross(tiny_result, tmp_path):
     result = json.loads(json.dumps(tiny_result))
     cell = next(c for c in result['cells'] if c['law'] == 'tdc')
@@ -110,6 +117,7 @@ def test_an_unknown_law_is_refused():
         robustness_maps('anat3', TINY, laws=('pid',))
 
 
+@pytest.mark.slow
 def test_the_command_line_writes_the_maps(tmp_path, capsys):
     assert cli.main(['--arm', 'anat3', '--out', str(tmp_path), '--scheduler', 'serial',
                      '--laws', 'sta', '--budget', 'small']) == 0

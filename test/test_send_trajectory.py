@@ -29,6 +29,8 @@ from anat_control.tools.send_trajectory import (
     trajectory_message,
 )
 
+pytestmark = pytest.mark.unit
+
 JOINTS = ('joint1', 'joint2', 'joint3')
 
 
@@ -133,6 +135,7 @@ def test_main_exits_2_on_bad_arguments_before_any_ros(capsys, tmp_path):
     assert 'nothing.yaml' in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_the_logic_imports_no_rclpy():
     code = ('import sys\n'
             'from anat_control.tools.send_trajectory import main\n'

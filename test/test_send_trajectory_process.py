@@ -18,9 +18,13 @@ import subprocess
 import sys
 import time
 
+import pytest
+
 from anat_control.bag.reader import read_bag
 from anat_control.tools.processes import clean_shared_memory, stop
 from anat_control.topics import SIGNALS_TOPIC
+
+pytestmark = pytest.mark.dds
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / 'config' / 'arms' / 'anat3.yaml'

@@ -11,6 +11,8 @@ from anat_control.sim.scenario import get_scenario
 from anat_control.sim.simulate import perturbed_arms, simulate, simulate_batch
 from anat_control.tools.simulate import main
 
+pytestmark = pytest.mark.unit
+
 
 @pytest.fixture(scope='module')
 def paper_metrics():
@@ -19,6 +21,7 @@ def paper_metrics():
             for law in ('ntsosm', 'smc')}
 
 
+@pytest.mark.slow
 def test_ntsosm_tracks_to_a_milliradian_on_paper(paper_metrics):
     assert max(paper_metrics['ntsosm']['rms_after']) <= 1e-3
 
@@ -33,12 +36,14 @@ def test_ntsosm_is_chattering_free_next_to_smc(paper_metrics):
 
 
 @pytest.mark.parametrize('rate_hz', [50.0, 200.0])
+@pytest.mark.slow
 def test_other_rates_still_track(rate_hz):
     """method.md: eq. (31)'s 100 Hz term aliases to 0 at exactly 100 Hz; other rates must work."""
     trace = simulate(get_scenario('paper', duration=10.0, control_period=1 / rate_hz))
     assert max(metrics.compute(trace)['rms_after']) < 5e-3
 
 
+@pytest.mark.slow
 def test_robust_scenario_is_reproducible_and_tracks():
     scenario = get_scenario('robust', duration=8.0)
     first, second = simulate(scenario), simulate(scenario)
@@ -50,6 +55,7 @@ def test_robust_scenario_is_reproducible_and_tracks():
     assert not np.array_equal(first.q, other.q)
 
 
+@pytest.mark.slow
 def test_batch_of_one_nominal_plant_equals_the_single_run():
     scenario = get_scenario('paper', duration=2.0)
     arm = ArmParameters()
@@ -59,6 +65,7 @@ def test_batch_of_one_nominal_plant_equals_the_single_run():
     np.testing.assert_array_equal(batch.tau[:, 1], single.tau)
 
 
+@pytest.mark.slow
 def test_monte_carlo_batch_stays_stable():
     scenario = get_scenario('paper', duration=8.0)
     batch = simulate_batch(scenario, perturbed_arms(16, seed=2))
@@ -67,6 +74,7 @@ def test_monte_carlo_batch_stays_stable():
     assert np.all(np.isfinite(rms)) and rms.max() < 5e-3
 
 
+@pytest.mark.slow
 def test_command_line_writes_metrics_and_figures(tmp_path, capsys):
     assert main(['--scenario', 'paper', '--law', 'all', '--duration', '6',
                  '--out', str(tmp_path)]) == 0
@@ -89,6 +97,7 @@ def test_command_line_refuses_a_bad_rate(capsys):
 
 
 @pytest.mark.parametrize('arm', ['ur5e', 'panda'])
+@pytest.mark.slow
 def test_real_arm_files_track_and_stay_smooth_offline(arm):
     """Issue 6's bar for the shipped arm files (offline; the lockstep ROS run equals this
     run, test_nodes_process): NTSOSM-TDE's RMS |ε| after 5 s ≤ 2e-3 rad and its torque TV
@@ -106,6 +115,7 @@ def test_real_arm_files_track_and_stay_smooth_offline(arm):
         assert ours['peak_torque'][j] <= limits[j] + 1e-9, name
 
 
+@pytest.mark.slow
 def test_command_line_runs_a_shipped_arm_and_a_users_urdf(tmp_path, capsys):
     from test_mujoco_arm import two_link_urdf
 

@@ -6,6 +6,8 @@ import pytest
 
 from anat_control.control.stamp_clock import StampClock
 
+pytestmark = pytest.mark.unit
+
 S = 1_000_000_000
 MS = 1_000_000
 WALL_STAMP0 = 1_765_000_000 * S + 123_456_789   # a driver stamping with its wall clock
@@ -63,6 +65,7 @@ def test_a_cut_burst_is_old_however_long_the_cut():
         assert clock.steps == 0
 
 
+@pytest.mark.slow
 def test_a_sliding_window_minimum_would_take_the_burst_for_fresh():
     """Why a leaky minimum: after a cut longer than a window, a window minimum has only the
     burst, a decreasing sequence of delays, and gives each queued state age 0."""

@@ -25,6 +25,8 @@ from anat_control.reference.trajectory import (
     parse_waypoints_yaml,
 )
 
+pytestmark = pytest.mark.unit
+
 S = 1_000_000_000                      # ns per s
 MS = 1_000_000
 T0 = 1_765_000_000 * S + 123_456_789   # a wall-clock-like stamp: int ns, far from 0
@@ -205,6 +207,7 @@ REFUSALS = [
 
 
 @pytest.mark.parametrize('case,goal,settings,reason', REFUSALS, ids=[r[0] for r in REFUSALS])
+@pytest.mark.slow
 def test_refused_with_its_reason_and_nothing_changes(case, goal, settings, reason):
     follower, twin = held(**settings), held(**settings)
     for f in (follower, twin):  # a running goal and a waiting one, to be left alone

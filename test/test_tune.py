@@ -26,6 +26,8 @@ from anat_control.tools import tune
 from anat_control.tuning import report, sample_configurations
 from anat_control.tuning import search as searching
 
+pytestmark = pytest.mark.unit
+
 ARM3 = yaml.safe_load(tune.arm_file('anat3').read_text())
 SMALL = ['--budget', 'small', '--scheduler', 'serial', '--rule-samples', '100']
 TUNED_KEYS = ('m_bar', 'lambda1', 'lambda2', 'lambda3', 'switching_gain', 'alpha', 'beta',
@@ -38,6 +40,7 @@ def run_tune(out, *options) -> dict:
 
 
 # --- end to end -------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_small_tune_is_reproducible_and_writes_a_file_the_checker_and_the_nodes_accept(
         tmp_path):
     first = run_tune(tmp_path / 'a', '--arm', 'anat3', '--seed', '4')
@@ -83,6 +86,7 @@ def test_small_tune_is_reproducible_and_writes_a_file_the_checker_and_the_nodes_
         assert figure in text
 
 
+@pytest.mark.slow
 def test_quintic_reference_is_written_to_the_file(tmp_path):
     result = run_tune(tmp_path, '--arm', 'anat3', '--reference', 'quintic', '--seed', '1')
     assert result['reference']['kind'] == 'quintic'
@@ -93,6 +97,7 @@ def test_quintic_reference_is_written_to_the_file(tmp_path):
     assert scenario.reference['start'] == controller['move_start']
 
 
+@pytest.mark.slow
 def test_a_waypoint_file_is_tuned_on_as_the_controller_would_follow_it(tmp_path):
     """``--reference FILE.csv`` (the send_trajectory format): the runs follow the waypoints
     from the start pose, last past the last point, and the file is written for trajectory
@@ -162,6 +167,7 @@ def small_problem(aggregate='worst'):
         [searching.RunSpec()], searching.CostSettings(aggregate=aggregate))
 
 
+@pytest.mark.slow
 def test_cost_is_the_stated_sum_and_a_reached_limit_or_a_divergence_is_infeasible():
     problem = small_problem()
     problem = searching.replace(problem, torque_scale=np.array([10.0, 20.0, 5.0]))
@@ -244,6 +250,7 @@ def two_norm(matrix: np.ndarray) -> float:
     return math.sqrt(float(np.linalg.eigvalsh(matrix.T @ matrix)[-1]))
 
 
+@pytest.mark.slow
 def test_rule_study_agrees_with_an_independent_computation_from_the_mass_matrix():
     arm = load_arm('panda')
     scenario, settings = offline_run(tune.arm_file('panda'))
@@ -298,6 +305,7 @@ def test_rule_study_agrees_with_an_independent_computation_from_the_mass_matrix(
     assert checked == n
 
 
+@pytest.mark.slow
 def test_evaluation_does_not_depend_on_how_the_runs_are_cut_into_engine_tasks():
     # What makes the result the same whatever the number of workers: the runs of a
     # candidate are cut into tasks by the worker count, and each run depends on its spec only.

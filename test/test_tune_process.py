@@ -9,11 +9,14 @@ same file.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from support.processes import EXACT, PERIOD_NS, START_TIMEOUT_S, probed_lockstep_states
 
 from anat_control.configuration import check_parameter_file, controller_reference, offline_run
 from anat_control.sim.simulate import simulate
 from anat_control.tools import tune
+
+pytestmark = pytest.mark.dds
 
 DURATION_S = 7.0
 SETTLE_S = 5.0

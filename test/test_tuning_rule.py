@@ -31,6 +31,8 @@ from anat_control.tuning import (
     tde_loop_radius,
 )
 
+pytestmark = pytest.mark.unit
+
 
 def norm_by_eigenvalues(mass, m_bar):
     """‖A‖₂ = sqrt(λ_max(AᵀA)) with A = I − M⁻¹ diag(m_bar)."""
@@ -50,6 +52,7 @@ def planar_2dof(q, m1=1.2, m2=0.8, l1=0.5, lc1=0.25, lc2=0.2, i1=0.03, i2=0.02):
 LIMITS_2DOF = np.array([[-math.pi, math.pi], [-math.pi, math.pi]])
 
 
+@pytest.mark.slow
 def test_anat3_value_is_the_documented_0_78():
     """docs/offline.md §1: max over q of ‖I − M(q)⁻¹ 0.15 I‖₂ = 0.784 for ANAT-3."""
     arm = load_arm('anat3')
@@ -115,6 +118,7 @@ def test_constant_diagonal_arm_closed_form():
         assert low == pytest.approx(0.0, abs=1e-5) and high == pytest.approx(2 * m[j], rel=1e-5)
 
 
+@pytest.mark.slow
 def test_planar_2dof_admissible_scale_is_the_boundary():
     q = sample_configurations(LIMITS_2DOF, 400, seed=5)
     masses = mass_matrices(planar_2dof, q)
@@ -221,6 +225,7 @@ def test_loop_matrix_is_the_implemented_law_on_one_inertia(r):
     np.testing.assert_allclose(np.array(predicted) / scale, states / scale, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_stable_tde_gains_closed_form_matches_the_eigenvalues():
     rng = np.random.default_rng(4)
     for _ in range(40):
@@ -239,6 +244,7 @@ def test_stable_tde_gains_closed_form_matches_the_eigenvalues():
     assert stable_tde_gains(0.0, 1e-12, 0.01) == pytest.approx((0.0, 2.0))
 
 
+@pytest.mark.slow
 def test_a_slow_tde_mode_destabilises_the_implemented_law():
     """r below the low end: the law's error grows; above it: it decays (TDC, one inertia)."""
     kp, kd, period = 900.0, 60.0, 0.01  # poles at 30 and 30 rad/s

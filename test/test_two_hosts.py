@@ -61,6 +61,9 @@ from anat_control.bag.reader import read_bag
 from anat_control.configuration import arm_file, offline_run
 from anat_control.sim.simulate import simulate
 from anat_control.tools.domains import claim_domain_id, release_domain_id
+from anat_control.tools.processes import node_environment
+
+pytestmark = pytest.mark.netns
 
 HERE = Path(__file__).resolve().parent
 ARM_FILE = arm_file('anat3')
@@ -120,12 +123,7 @@ class Run:
 
 def node_env(directory: Path, domain_id: int) -> dict:
     """The environment of a test's nodes (as the ``ros_env`` fixture builds it)."""
-    env = dict(os.environ)
-    env['ROS_DOMAIN_ID'] = str(domain_id)
-    env['ROS_LOG_DIR'] = str(directory / 'ros_log')
-    env['PYTHONUNBUFFERED'] = '1'
-    env['PATH'] = str(Path(sys.executable).parent) + os.pathsep + env.get('PATH', '')
-    return env
+    return node_environment(domain_id, directory / 'ros_log')  # hosts.env sets the discovery
 
 
 def run_on_two_hosts(hosts, env: dict, directory: Path, cut_side: str | None = None,

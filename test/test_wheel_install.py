@@ -20,7 +20,10 @@ import subprocess
 import sys
 import sysconfig
 
+import pytest
 from test_colcon_build import _copy_package as copy_package
+
+pytestmark = [pytest.mark.colcon, pytest.mark.slow]
 
 
 def _run(command: list[str], cwd: Path, env: dict | None = None,
