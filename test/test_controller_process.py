@@ -37,6 +37,19 @@ from anat_control.tools.bringup import recorded_counts
 pytestmark = pytest.mark.dds
 
 Q0 = (0.6, -0.4, 0.5)
+# Real-time tolerances (this VM loaded by other jobs). The standing arm (no disturbance)
+# starts from its reported holding torque, so it stands in equilibrium: in hold it moved by 0
+# rad, exactly, in 3 s, and its first torque was the steady one to the bit, at load average
+# 11 here. HOLD_TOLERANCE bounds a hold that something excites (a refusal, a restart, a
+# roundoff residue; docs/hold.md §7.1: 1e-4 to 2.7e-3 rad by pose and gains) and fails a
+# start that is not bumpless (a fall of 1e-2 rad from zero effort). FIRST_TORQUE_MARGIN
+# compares two efforts of the states, no timing: loose on purpose, it fails a first torque
+# far above the holding one (a start from a stale or a zero τ_init overshoots).
+# TRACKING_RMS: RMS |ε| along a 3 s cubic in real time, 1-5e-4 rad per joint on a quiet
+# machine (docs/ros.md); real time adds the latency and pauses of RT_RMS_FACTOR's comment
+# (support/processes.py), and at load average 12-16 the controller starved of CPU answers
+# late enough for the loop to ring (the brake test's measurement): this test then fails
+# (seen here, on main too), the path tolerance first.
 HOLD_TOLERANCE = 1e-3        # rad: no joint moves more in the first 3 s of hold
 FIRST_TORQUE_MARGIN = 0.2    # the first torque ≤ 1.2 × the steady holding torque
 TRACKING_RMS = 2e-3          # rad: RMS |ε| per joint along a trajectory with velocities
@@ -125,6 +138,8 @@ def test_a_trajectory_is_followed_and_a_replacement_continues_q_d(nodes, client)
     along = {k: v[along['stamp'] <= end] for k, v in along.items()}
     rms = np.sqrt(np.mean(along['error'] ** 2, axis=0))
     print(f'trajectory A: {len(along["stamp"])} states, RMS |ε| {rms} rad')
+    # on the state-stamp clock, so the load does not enter: the goal cannot succeed before
+    # its last point, 3 s after its start; 0.05 s is 5 samples of slack in where it is stamped
     assert (end - start) / NS >= 3.0 - 0.05
     assert np.all(rms <= TRACKING_RMS), rms
     np.testing.assert_allclose(along['q_d'][-1], points[-1][1], rtol=0, atol=1e-12)
@@ -211,6 +226,9 @@ def test_every_malformed_goal_is_refused_with_its_reason_and_the_arm_holds(nodes
     longest_gap_s = float(np.max(np.diff(stamps))) / NS
     print(f'flood: {sent} malformed goals in {flood_s:.2f} s, {len(flooded)} refusals '
           f'received, longest gap between answered states {longest_gap_s * 1e3:.1f} ms')
+    # state stamps are the plant's wall clock: a gap is the controller (or the plant)
+    # paused. Measured 139 ms during the flood at load average 11; 0.5 s is where the state
+    # timeout would have stopped the controller (checked next): a flood must not get there.
     assert longest_gap_s < 0.5, f'the controller stopped answering for {longest_gap_s:.2f} s'
     assert 'state timeout' not in controller.text(), controller.tail()
     # nothing changed: the arm held its pose all along, and a good goal is still followed
@@ -245,7 +263,9 @@ def test_a_path_tolerance_violation_aborts_holds_and_reports_it(nodes, client):
         print(f'{s} s after the abort: |ε| {e[np.searchsorted(t, s)]:.3g}')
     # The arm is moving when the goal is aborted and the law works against a saturated
     # joint2 (0.5 N·m of margin over gravity): it overshoots the hold pose by some 0.08 rad
-    # before it settles, within 2.5 s.
+    # before it settles, within 2.5 s (of the stamps' time). With 0.5 N·m of margin the settling
+    # is slow and load-sensitive: at load average 12 it was 9.0e-3 rad at 2.5 s and 8.1e-3 at
+    # 2.9 s (failed); 5e-3 holds on a quieter machine only.
     settled = after['stamp'] >= at + 2.5 * NS
     assert np.all(np.abs(after['error'][settled]) <= 5e-3), e[settled]
     assert controller.stop() == 0, controller.tail()
@@ -267,6 +287,8 @@ def test_a_driver_that_stalls_restarts_the_controller_in_hold_at_the_measured_po
     wait_until(lambda: controller.events('states are back', since=stalled), 10.0,
                'the controller restarting', watch=[controller, plant])
     states = client.states()
+    # exactly one gap over the state timeout, the 0.7 s stall; a loaded VM pauses for 20-300
+    # ms (RT_RMS_FACTOR's comment), below the 0.5 s this counts
     gaps = np.flatnonzero(np.diff(states['stamp']) > 0.5 * NS)
     assert gaps.size == 1, f'{gaps.size} gaps of > 0.5 s between answered states'
     restart = gaps[0] + 1
@@ -281,6 +303,9 @@ def test_a_driver_that_stalls_restarts_the_controller_in_hold_at_the_measured_po
     before = states['q_d'][restart - 1]
     print(f'restart: q_d {after["q_d"][0]} (before the stall {before}); |ε| after 1 s '
           f'{np.abs(after["error"][-1])}')
+    # 1 s after restarting in hold from an arm that drifted under its held torque: 5.4e-4
+    # rad at most (load average 11); 5e-3 is 10 times that and far below how far the arm
+    # drifted during the stall (0.6-4.5 rad here), so a restart onto the old trajectory fails
     assert np.all(np.abs(after['error'][-1]) <= 5e-3)
     assert controller.stop() == 0, controller.tail()
 

@@ -51,6 +51,12 @@ from anat_control.topics import RECORDED_TOPICS
 
 pytestmark = pytest.mark.dds
 
+# Real time on a loaded machine: the 3-point goal's RMS |ε| was 1-5e-4 rad per joint on
+# ANAT-3 (docs/ros.md), the bound is 4 times the worst, for the latency and the pauses of
+# RT_RMS_FACTOR's comment (support/processes.py); the UR5e's run is lockstep (exact timing).
+# A hold after a cancel or an abort starts from a moving arm, stopped by the law: its drift
+# once settled (1-2 s after) is the hold's, 1e-4 rad and less on a standing arm
+# (test_controller_process's comment), so 1e-3 fails a hold that keeps moving.
 TRACKING_RMS = 2e-3     # rad, the issue's bound on RMS |ε| of a 3-point goal
 HOLD_TOLERANCE = 1e-3   # rad, how far the arm may move once it holds after an abort
 RESULT_TIMEOUT_S = 30.0
@@ -190,7 +196,8 @@ def test_follow_joint_trajectory_as_moveit_uses_it(nodes, client, arm):
           f'{(moved["stamp"][np.argmax(worst)] - started) / NS:.2f} s; {len(gaps)} states, '
           f'longest gap {gaps.max():.3f} s')
     assert np.all(rms <= TRACKING_RMS), rms
-    if arm == 'anat3':  # real time: 3 s at 20 Hz
+    if arm == 'anat3':  # real time: 3 s at 20 Hz, 60 feedbacks; 20 leaves the timer of the
+        # action (action_monitor_rate) two thirds of its ticks to skip under load
         assert len(client.feedback) >= 20, len(client.feedback)
         last = client.feedback[-1].feedback
         assert list(last.joint_names) == list(joints)
@@ -401,7 +408,9 @@ def test_a_stream_of_preempting_goals_is_followed_without_a_jump(nodes, client, 
           f'{np.median(processing[held_states:]):.0f} µs with a goal; p99 {hold_p99:.0f} / '
           f'{stream_p99:.0f} µs ({stream_p99 / hold_p99:.2f}x)')
     # A machine shared with other jobs: the issue's 1.2x is what bench_action_stream reports;
-    # this bounds a slowdown of the loop by the action at 2x.
+    # this bounds a slowdown of the loop by the action at 2x (measured 1.16x, docs/ros.md),
+    # plus 100 µs, a third of a state's processing, for the p99 of a few hundred samples that
+    # a pause of the VM lands in.
     assert stream_p99 <= 2.0 * hold_p99 + 100.0
 
 

@@ -134,6 +134,8 @@ def test_a_lost_lifecycle_answer_is_asked_again_or_read_from_the_state(nodes, ro
         started = time.monotonic()
         with pytest.raises(LifecycleError, match='did not answer within 3 s'):
             client.change('activate', timeout_s=3.0)
+        # the 3 s timeout, plus the state read after it (one more service call) and 4 s for
+        # the pauses of a loaded machine: a client that waits on without a limit fails it
         assert time.monotonic() - started < 8.0
     assert server.alive()
 
@@ -190,6 +192,9 @@ def test_the_controller_commands_only_while_active_and_diagnostics_say_so(nodes,
     # leaves stale or superseded states): never ERROR, never "not commanding"
     assert active['level'] == 0 or active['message'].endswith(')') and \
         'states refused' in active['message'], active
+    # the diagnostics' rate over its 1 s window: 100 states/s, ~97 by the plant's wall timer;
+    # 30 leaves a window with 0.7 s of pauses of the VM, 120 catches a window counted twice
+    # (or a plant at another rate); a command age under the 0.5 s state timeout: commanding
     assert 30 <= float(active['values']['answered per s']) <= 120, active['values']
     assert float(active['values']['last command age s']) < 0.5, active['values']
     plant_ok = wait_for_status(probe, 'anat_plant', activated + 1.1, lambda s: True,

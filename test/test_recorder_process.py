@@ -125,7 +125,8 @@ def test_sigkill_loses_at_most_about_one_second(ros_env, tmp_path):
     contents = read_bag(output)
     states = contents['/joint_states']
     # flush_interval_s = 0.5: the lost tail is the open chunk (< 0.5 s) plus the flush
-    # timer's period and delivery latency; 1 s at 100 Hz is 100 messages.
+    # timer's period and delivery latency; 1 s at 100 Hz is 100 messages. The upper side: the
+    # messages published between the count read and the kill (10, 0.1 s of a loaded machine).
     assert published_at_kill - rate_hz <= states.count <= published_at_kill + 10, (
         states.count, published_at_kill)
     check_content(states, states.count)  # a gap-free prefix, decoded in bulk
