@@ -60,6 +60,7 @@ from ..configuration import (
     TRAJECTORY_PARAMETER_NAMES,
     controller_core_reference,
     controller_defaults,
+    controller_inertia_model,
     controller_joints,
     controller_law_settings,
     controller_trajectory_settings,
@@ -217,6 +218,7 @@ class ControllerNode(LifecycleNode):
         n = len(self.joints)
         try:
             mode, reference_settings = controller_core_reference(checked, n)
+            inertia_model = controller_inertia_model(checked, self.joints)
             return ControllerCore(
                 self.joints, controller_law_settings(checked, n), mode,
                 reference_settings=reference_settings,
@@ -225,7 +227,8 @@ class ControllerNode(LifecycleNode):
                 on_state_timeout=checked['on_state_timeout'],
                 max_state_age_s=checked['max_state_age_s'],
                 lockstep=checked['lockstep'],
-                resume_after_stop=checked['resume_after_stop'])
+                resume_after_stop=checked['resume_after_stop'],
+                inertia_model=inertia_model)
         except ValueError as error:
             raise ParameterError(str(error)) from error
 
@@ -431,7 +434,7 @@ class ControllerNode(LifecycleNode):
             self.get_logger().error(f'{stop.reason}: stopped commanding; states are refused '
                                     'until a parameter is set or the node is configured again')
             self._publish_settings()
-            self._publish_statuses()
+            self.publish_statuses()
             return
         self.get_logger().warning(f'state refused ({self.core.refused} so far): '
                                   f'{refusal.message}', throttle_duration_sec=1.0)
@@ -468,7 +471,7 @@ class ControllerNode(LifecycleNode):
             self._effort_warned = True
             self.get_logger().warning(
                 'tde_torque is measured but the joint states carry no usable effort: the TDE '
-                'takes the command sent instead (see docs/delay.md for what a driver must '
+                'takes the command sent instead (see docs/mismatch.md for what a driver must '
                 'report)')
 
     def _publish_answer(self, stamp, answer: Command):
