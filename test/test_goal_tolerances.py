@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from trajectory_helpers import J3, MS, Q0, T0, S, cubic_goal, held, off, run
+from support.trajectory_helpers import J3, MS, Q0, T0, S, cubic_goal, held, off, run
 
 from anat_control.control import action_results
 from anat_control.control.action_results import action_result

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from trajectory_helpers import T0, S
+from support.trajectory_helpers import T0, S
 
 from anat_control.reference.trajectory import (
     Outcome,

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from trajectory_helpers import J3, MS, Q0, T0, Z3, S, cubic_goal, held, run
+from support.trajectory_helpers import J3, MS, Q0, T0, Z3, S, cubic_goal, held, run
 
 from anat_control.reference import Hold
 from anat_control.reference.trajectory import (

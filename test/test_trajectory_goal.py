@@ -2,7 +2,7 @@
 controller_index of its joints (partial goals), check_points against the limits, goal_to_pose."""
 
 import pytest
-from trajectory_helpers import J3, Z3
+from support.trajectory_helpers import J3, Z3
 
 from anat_control.reference.trajectory import (
     CAUSE_JOINTS,
