@@ -11,32 +11,18 @@ from __future__ import annotations
 import os
 from pathlib import Path
 import re
-import shutil
 import subprocess
 import sys
 
 import pytest
+from support.package import PACKAGE, copy_package
 
 from anat_control.tools.processes import stop
 
 pytestmark = [pytest.mark.colcon, pytest.mark.slow]
 
-ROOT = Path(__file__).resolve().parents[1]
-PACKAGE = 'anat_control'
-SOURCES = ('package.xml', 'setup.py', 'setup.cfg', 'resource', 'anat_control', 'config')
 EXECUTABLES = ('plant', 'controller', 'recorder', 'bringup', 'analyze')
 STATES = 200  # 2 s of plant time at 100 Hz
-
-
-def _copy_package(destination: Path) -> None:
-    destination.mkdir(parents=True)
-    ignore = shutil.ignore_patterns('__pycache__', '*.pyc', '*.nbi', '*.nbc', '*.egg-info')
-    for name in SOURCES:
-        source = ROOT / name
-        if source.is_dir():
-            shutil.copytree(source, destination / name, ignore=ignore)
-        else:
-            shutil.copy2(source, destination / name)
 
 
 def _prepend(path: Path | str, rest: str | None) -> str:
@@ -44,7 +30,7 @@ def _prepend(path: Path | str, rest: str | None) -> str:
 
 
 def test_colcon_build_installs_runnable_nodes(tmp_path, ros_env):
-    _copy_package(tmp_path / 'src' / PACKAGE)
+    copy_package(tmp_path / 'src' / PACKAGE)
     colcon = Path(sys.executable).parent / 'colcon'
     assert colcon.is_file(), f'no colcon in the venv ({colcon})'
     build = subprocess.run([str(colcon), 'build', '--base-paths', 'src'], cwd=tmp_path,

@@ -21,7 +21,7 @@ import sys
 import sysconfig
 
 import pytest
-from test_colcon_build import _copy_package as copy_package
+from support.package import copy_package
 
 pytestmark = [pytest.mark.colcon, pytest.mark.slow]
 

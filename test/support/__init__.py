@@ -6,6 +6,7 @@
 - :mod:`support.netns`: two test hosts on one machine (network namespaces, root only);
 - :mod:`support.ros_helpers`: a JointState publisher process and the recorder's command line;
 - :mod:`support.user_arm`: a user's own 2-DOF URDF;
+- :mod:`support.package`: a copy of the package's sources, for the colcon and wheel tests;
 - :mod:`support.trajectory_helpers`: synthetic stamps, a held follower and a sampling loop for
   the trajectory tests.
 """
