@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from trajectory_helpers import J3, MS, Q0, T0, S, cubic_goal, held, off, run
+from support.trajectory_helpers import J3, MS, Q0, T0, S, cubic_goal, held, off, run
 
 from anat_control.control import action_results
 from anat_control.control.action_results import action_result
@@ -20,6 +20,8 @@ from anat_control.reference.trajectory import (
     TrajectoryGoal,
     TrajectoryRefused,
 )
+
+pytestmark = pytest.mark.unit
 
 
 def with_tolerances(**tolerances) -> TrajectoryGoal:
@@ -189,6 +191,7 @@ def test_a_continuous_joint_takes_the_short_way_and_its_error_is_wrapped():
         held(continuous_joints=('wrist',))
 
 
+@pytest.mark.slow
 def test_the_core_gives_the_law_the_wrapped_error_of_a_continuous_joint():
     from test_controller_core import EFFORT, state
 

@@ -17,11 +17,14 @@ from anat_control.configuration import (
 from anat_control.configuration.files import check_parameter_file
 from anat_control.control.core import ControllerCore
 
+pytestmark = pytest.mark.unit
+
 UR5E = ['shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
         'wrist_2_joint', 'wrist_3_joint']
 POSE = np.array([0.1, -1.3, 1.5, -1.87, -1.47, -0.1])
 
 
+@pytest.mark.slow
 def test_the_controllers_joints_are_found_in_the_model_by_name():
     arm = load_arm('ur5e')
     whole = arm.mass_matrix(POSE)
@@ -103,6 +106,7 @@ def test_the_refusals_name_the_parameter_the_file_and_why(tmp_path):
         controller_inertia_model({'model_file': 'ur5e'}, [*UR5E[:5], 'joint1'])
 
 
+@pytest.mark.slow
 def test_the_core_takes_mbar_from_the_model_and_refuses_model_without_one():
     values = check_parameter_file(arm_file('ur5e'))['anat_controller']
     settings = controller_law_settings({**values, 'm_bar_source': 'model',

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from trajectory_helpers import T0, S
+from support.trajectory_helpers import T0, S
 
 from anat_control.reference.trajectory import (
     Outcome,
@@ -13,6 +13,8 @@ from anat_control.reference.trajectory import (
     parse_waypoints_csv,
     parse_waypoints_yaml,
 )
+
+pytestmark = pytest.mark.unit
 
 # --- waypoint files -------------------------------------------------------------------------
 CSV = """# a comment, then the header

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from trajectory_helpers import J3, MS, Q0, T0, Z3, S, cubic_goal, held, run
+from support.trajectory_helpers import J3, MS, Q0, T0, Z3, S, cubic_goal, held, run
 
 from anat_control.reference import Hold
 from anat_control.reference.trajectory import (
@@ -15,6 +15,8 @@ from anat_control.reference.trajectory import (
     TrajectorySettings,
     goal_to_pose,
 )
+
+pytestmark = pytest.mark.unit
 
 # --- refusals ------------------------------------------------------------------------------
 REFUSALS = [
@@ -61,6 +63,7 @@ REFUSALS = [
 
 
 @pytest.mark.parametrize('case,goal,settings,reason', REFUSALS, ids=[r[0] for r in REFUSALS])
+@pytest.mark.slow
 def test_refused_with_its_reason_and_nothing_changes(case, goal, settings, reason):
     follower, twin = held(**settings), held(**settings)
     for f in (follower, twin):  # a running goal and a waiting one, to be left alone

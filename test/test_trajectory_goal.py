@@ -2,7 +2,7 @@
 controller_index of its joints (partial goals), check_points against the limits, goal_to_pose."""
 
 import pytest
-from trajectory_helpers import J3, Z3
+from support.trajectory_helpers import J3, Z3
 
 from anat_control.reference.trajectory import (
     CAUSE_JOINTS,
@@ -15,6 +15,8 @@ from anat_control.reference.trajectory import (
     controller_index,
     goal_to_pose,
 )
+
+pytestmark = pytest.mark.unit
 
 
 def test_check_goal_alone_refuses_what_is_malformed_whatever_the_controller():

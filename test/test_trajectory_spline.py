@@ -9,6 +9,8 @@ from anat_control.reference.trajectory import (
     SplineTrajectory,
 )
 
+pytestmark = pytest.mark.unit
+
 
 # --- the spline ----------------------------------------------------------------------------
 def test_cubic_is_the_polynomial_through_its_ends():

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from trajectory_helpers import J3, MS, Q0, T0, Z3, S, cubic_goal, held, off, run
+from support.trajectory_helpers import J3, MS, Q0, T0, Z3, S, cubic_goal, held, off, run
 
 from anat_control.reference import Hold
 from anat_control.reference.trajectory import (
@@ -17,6 +17,8 @@ from anat_control.reference.trajectory import (
     goal_limits,
 )
 from anat_control.reference.trajectory_parameters import TRAJECTORY_SETTINGS_PARAMETERS
+
+pytestmark = pytest.mark.unit
 
 
 # --- tolerances ----------------------------------------------------------------------------
@@ -62,6 +64,7 @@ def test_the_first_sample_is_checked_even_past_the_end():
     assert [s.outcome for s in status] == [Outcome.ABORTED] and 'joint j3' in status[0].reason
 
 
+@pytest.mark.slow
 def test_the_goal_must_be_reached_within_goal_time():
     follower = held(goal_tolerance=0.01, goal_time=0.5)
     follower.submit(cubic_goal(), T0)
@@ -86,6 +89,7 @@ def test_with_goal_time_zero_the_goal_waits_until_it_is_reached():
     assert [(s.outcome, s.stamp_ns) for s in statuses] == [(Outcome.SUCCEEDED, T0 + 20 * S)]
 
 
+@pytest.mark.slow
 def test_the_arm_must_have_stopped():
     follower = held(goal_time=1.0)  # stopped_velocity_tolerance: JTC's default 0.01 rad/s
     follower.submit(cubic_goal(), T0)

@@ -24,6 +24,8 @@ from anat_control.reference.trajectory import TrajectoryGoal, waypoints_referenc
 from anat_control.sim.simulate import simulate
 from anat_control.tuning.matrix import DEFAULT_OPTIONS
 
+pytestmark = pytest.mark.dds
+
 RATE_HZ = 100.0
 HOLD_S = 5.0
 GOAL_START_S = 6.0

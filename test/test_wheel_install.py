@@ -20,7 +20,10 @@ import subprocess
 import sys
 import sysconfig
 
-from test_colcon_build import _copy_package as copy_package
+import pytest
+from support.package import copy_package
+
+pytestmark = [pytest.mark.colcon, pytest.mark.slow]
 
 
 def _run(command: list[str], cwd: Path, env: dict | None = None,
