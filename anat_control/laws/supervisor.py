@@ -146,6 +146,10 @@ class Supervisor:
         self._lowered = np.ones(n)
         self._ramp_from: float | None = None  # law time the soft start began
         self.m_bar = self.configured * self.start_scale
+        # _observe's settings (the soft start's time and share are set at the first sample)
+        self._settings = np.array([self.gain_high, self.gain_target, self.min_scale,
+                                   self.accel_step, self.pinned_s, self.start_scale,
+                                   self.ramp_s, math.nan, math.nan, self.pinned_stop_s])
 
     def reset(self) -> None:
         """Forget the past samples (a restart of the law) and a stop; the lowered M̄ and the
@@ -204,10 +208,8 @@ class Supervisor:
             # 100 Hz the whole M̄ is needed from the start, at 1 kHz 0.1 % would do
             self._ramp_from = float(t)
             self._start = min(1.0, max(self.start_scale, (period / SLOW_PERIOD_S) ** 3))
-        settings = np.array([self.gain_high, self.gain_target, self.min_scale,
-                             self.accel_step, self.pinned_s, self.start_scale, self.ramp_s,
-                             self._ramp_from, self._start, self.pinned_stop_s])
-        code = _observe(float(t), settings, int(self.delay),
+            self._settings[7:9] = self._ramp_from, self._start
+        code = _observe(float(t), self._settings, int(self.delay),
                         np.asarray(acted, dtype=float), np.asarray(accel, dtype=float),
                         np.asarray(tau_sent, dtype=float), self._torque, self._accel,
                         self._pinned_since, self._pinned_first, self.m_bar,
@@ -225,7 +227,7 @@ class Supervisor:
             self.stop_reason = (f'joint {lead}: TDE gain {info[INFO_GAIN]:.3g} above '
                                 f'{self.gain_high:g} at the smallest M̄ '
                                 f'({info[INFO_FLOOR]:.3g})')
-        for j in np.flatnonzero(self._pinned_event):
+        for j in np.flatnonzero(self._pinned_event) if code & HALVED else ():
             self.events.append(Event(float(t), int(j), f'torque at its limit for '
                                      f'{self.pinned_s:g} s', float(self.m_bar[j])))
         if code & STOP_PINNED:
@@ -243,7 +245,7 @@ class Supervisor:
 #: Samples of (Δ²τ, weight, r̂) kept: enough to look d + 1 back for the largest delay.
 RING = MAX_DELAY_SAMPLES + 2
 #: Bits of _observe's result.
-CHANGED, LOWERED, STOP_MODE, STOP_PINNED, STOP_HELD = 1, 2, 4, 8, 16
+CHANGED, LOWERED, STOP_MODE, STOP_PINNED, STOP_HELD, HALVED = 1, 2, 4, 8, 16, 32
 
 
 #: Slots of _observe's info array: the lowered mode's leading joint, its measured gain and
@@ -258,7 +260,8 @@ def _observe(t, settings, delay, acted, accel, tau_sent, torque, accel_hist, pin
              ring_weight, ring_gain, ring_index, pinned_event, info):
     """One sample of the supervisor (Supervisor.observe): the soft start, the judgement of
     the mode the torques move in, the pinned check; updates the arrays in place and returns
-    the bits CHANGED, LOWERED, STOP_MODE, STOP_PINNED, STOP_HELD (details in ``info``).
+    the bits CHANGED, LOWERED, STOP_MODE, STOP_PINNED, STOP_HELD, HALVED (details in
+    ``info``; HALVED: a pinned joint's M̄ halved, those joints in ``pinned_event``).
 
     The mode: the TDE loop of all joints is that of M⁻¹M̄, whose eigenvalues are those of
     the symmetric M̄^½M⁻¹M̄^½. With x = M̄⁻¹Δ²τ (the commanded change of acceleration) and
@@ -370,7 +373,7 @@ def _observe(t, settings, delay, acted, accel, tau_sent, torque, accel_hist, pin
             cap[j] = m_bar[j]
             pinned_since[j] = t
             pinned_event[j] = True
-            code |= CHANGED
+            code |= CHANGED | HALVED
     torque[1] = torque[0]
     torque[0] = acted
     accel_hist[1] = accel_hist[0]
