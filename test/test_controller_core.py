@@ -11,6 +11,7 @@ import re
 import numpy as np
 import pytest
 
+from anat_control.arms import ARM_NAMES
 from anat_control.control.core import (
     NO_GOAL_ID,
     Command,
@@ -528,7 +529,7 @@ def test_a_change_of_law_restarts_it_bumplessly():
 
 
 def test_bad_construction_is_refused_by_name():
-    with pytest.raises(ValueError, match='reference must be one of'):
+    with pytest.raises(ValueError, match="'reference' must be one of"):
         ControllerCore(J3, reference='circle')
     with pytest.raises(ValueError, match='joints'):
         ControllerCore(('a', 'a'))
@@ -778,15 +779,16 @@ def test_the_age_limit_is_an_option():
     never = ControllerCore(J3, max_state_age_s=0.0)
     run_until(never, 10)
     assert isinstance(deliver(never, 10, 5.0), Command)        # 4.9 s old, answered
-    # by default, no age limit where states never time out either (wall time means nothing)
-    untimed = ControllerCore(J3, state_timeout_s=0.0)
+    # no age limit and no state timeout: wall time means nothing, the local clock is unused
+    untimed = ControllerCore(J3, state_timeout_s=0.0, max_state_age_s=0.0)
     assert untimed.max_state_age_s == 0.0 and not untimed.uses_local_clock
     run_until(untimed, 10)
     assert isinstance(deliver(untimed, 10, 5.0), Command)
     assert isinstance(deliver(untimed, 11, 5.0001), Command)   # a stall: no late feedback
     assert untimed.stamp_clock.samples == 0 and untimed.late_feedbacks == 0
     assert never.uses_local_clock                               # the state timeout uses it
-    assert untimed.configure(state_timeout_s=0.5)['max_state_age_s'] == 0.1
+    # one default, 0.1 s, whatever the state timeout (the node's parameter has the same)
+    assert ControllerCore(J3, state_timeout_s=0.0).max_state_age_s == 0.1
     assert ControllerCore(J3, state_timeout_s=0.0, max_state_age_s=0.2).max_state_age_s == 0.2
     for bad in (-0.1, math.nan, 'soon'):
         with pytest.raises(ValueError, match='max_state_age_s'):
@@ -884,7 +886,7 @@ def test_every_restart_starts_the_tde_from_the_fresh_state_s_measured_effort(how
     np.testing.assert_array_equal(first.q_d, FALLEN if how in ('stop', 'timeout') else last.q_d)
 
 
-@pytest.mark.parametrize('arm', ['anat3', 'ur5e', 'panda'])
+@pytest.mark.parametrize('arm', ARM_NAMES)
 @pytest.mark.slow
 def test_the_shipped_arms_hold_then_follow_a_trajectory_offline(arm):
     """Issue 7 on every shipped arm, offline (the core drives the simulated plant as the node
@@ -933,3 +935,19 @@ def test_the_shipped_arms_hold_then_follow_a_trajectory_offline(arm):
     assert np.max(np.abs(holding)) <= 1e-3
     assert np.sqrt(np.mean(np.square(errors[:460]), axis=0)).max() <= 2e-3
     assert outcomes[-1] == Outcome.SUCCEEDED, outcomes
+
+
+def test_a_supervisor_stop_names_the_joint():
+    """Effort limits far below what the error asks for, the floor at the configured M̄: the
+    supervisor stops at once, and the core's reason names the joint, not its index."""
+    joints = ('shoulder', 'elbow', 'wrist')
+    core = ControllerCore(joints, {'supervisor': 'adapt', 'effort_limits': 0.05,
+                                   'supervisor_pinned_s': 0.02, 'supervisor_min_scale': 1.0})
+    q0 = np.array([0.6, -0.4, 0.5])
+    answers = [core.on_state(k * 10_000_000, list(joints), list(q0 if k == 0 else q0 + 0.3),
+                             [0.0] * 3, wall_time_s=k * 0.01) for k in range(20)]
+    refused = [a for a in answers if isinstance(a, Refused)]
+    assert refused, 'the supervisor did not stop'
+    assert refused[0].reason == RefusalReason.SUPERVISOR
+    assert any(f'supervisor: {name}: torque at its limit' in refused[0].message
+               for name in joints), refused[0].message

@@ -48,6 +48,7 @@ import yaml
 
 from anat_control.analysis import metrics
 from anat_control.analysis.analyze import trace_from_bag
+from anat_control.arms import SHIPPED_MODELS
 from anat_control.bag.reader import read_bag
 from anat_control.configuration import arm_file, offline_run
 from anat_control.sim.scenario import get_scenario
@@ -709,10 +710,11 @@ def test_a_misspelt_parameter_is_named_with_its_close_match(nodes, tmp_path, mod
 
 def test_runtime_parameter_changes_are_validated(nodes):
     controller = nodes.node('controller', 'controller')
-    changes = [['lambda1', [-1.0, 5.0, 5.0]], ['alpha', 0.7], ['state_timeout_s', 1.0],
+    # lockstep is read only (state_timeout_s, which was too, may change at run time now)
+    changes = [['lambda1', [-1.0, 5.0, 5.0]], ['alpha', 0.7], ['lockstep', True],
                ['lambda1', [4.0, 4.5, 5.0]], ['switching_gain', 3.0],
                ['effort_limits', [0.0, 20.0, 0.0]], ['m_bar', [0.1, 0.2]]]
-    names = ['lambda1', 'alpha', 'state_timeout_s', 'switching_gain', 'effort_limits', 'm_bar']
+    names = ['lambda1', 'alpha', 'lockstep', 'switching_gain', 'effort_limits', 'm_bar']
     client = nodes.script('params', PARAM_SCRIPT, json.dumps(changes), json.dumps(names))
     assert client.wait_exit(60.0) == 0, client.tail() + controller.tail()
     lines = [json.loads(line) for line in client.text().splitlines() if line.startswith('{')]
@@ -726,7 +728,7 @@ def test_runtime_parameter_changes_are_validated(nodes):
         assert word in refused['reason'], refused
     assert accepted['successful'] and accepted_scalar['successful'], results
     assert accepted_limits['successful'], accepted_limits  # 0 = no limit, as in the file
-    assert got == {'lambda1': [4.0, 4.5, 5.0], 'alpha': 0.25, 'state_timeout_s': 0.5,
+    assert got == {'lambda1': [4.0, 4.5, 5.0], 'alpha': 0.25, 'lockstep': False,
                    'switching_gain': 3.0, 'effort_limits': [0.0, 20.0, 0.0],
                    'm_bar': [0.15, 0.15, 0.15]}, got
     assert controller.alive()
@@ -807,7 +809,7 @@ def test_plant_node_runs_a_users_two_joint_urdf_and_publishes_the_applied_torque
     assert np.all(effort[0] == 0.0)  # no torque acted before the first state
 
 
-@pytest.mark.parametrize('arm', ['ur5e', 'panda'])
+@pytest.mark.parametrize('arm', list(SHIPPED_MODELS))
 def test_lockstep_bringup_on_a_real_arm_reproduces_the_offline_run(nodes, tmp_path, arm):
     # The arm's one parameter file, no overrides: the ROS run and the offline run built from
     # that file through the same conversions agree to 1e-9 on every sample.

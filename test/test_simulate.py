@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from anat_control.analysis import metrics
+from anat_control.arms import SHIPPED_MODELS
 from anat_control.laws import LawSettings
 from anat_control.sim.scenario import get_scenario
 from anat_control.sim.simulate import simulate
@@ -77,7 +78,7 @@ def test_command_line_refuses_a_bad_rate(capsys):
     assert '--rate' in capsys.readouterr().err
 
 
-@pytest.mark.parametrize('arm', ['ur5e', 'panda'])
+@pytest.mark.parametrize('arm', list(SHIPPED_MODELS))
 @pytest.mark.slow
 def test_real_arm_files_track_and_stay_smooth_offline(arm):
     """Issue 6's bar for the shipped arm files (offline; the lockstep ROS run equals this

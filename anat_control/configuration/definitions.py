@@ -27,10 +27,14 @@ from dataclasses import replace
 import math
 
 from .. import topics
+from ..arms.registry import DEFAULT_ARM, arm_choices_text
+from ..control.options import MODES, OPTION_PARAMETERS, REFERENCE_MODE
 from ..laws import LAW_PARAMETERS as _LAW_PARAMETERS
 from ..laws.tde import MAX_DELAY_SAMPLES
 from ..params import Param, by_name
-from ..sim.scenario import SCENARIOS, Scenario
+from ..reference.registry import REFERENCE_PARAMETERS as KIND_PARAMETERS
+from ..reference.trajectory_parameters import TRAJECTORY_SETTINGS_PARAMETERS
+from ..sim.scenario import SCENARIOS
 
 INF = math.inf
 PAPER = SCENARIOS['paper']
@@ -65,7 +69,7 @@ PRESET_PARAMETERS = ('rate_hz', 'disturbance_scale', 'payload_mass', 'viscous_fr
 #: The ROS encoding of "the model's own armature" (ArmPerturbation's None); converted in
 #: :func:`anat_control.configuration.conversions.plant_scenario`.
 ROS_MODEL_ARMATURE = -1.0
-_ARM_TEXT = 'anat3 (closed form), ur5e, panda, or the path of a URDF/MJCF file'
+_ARM_TEXT = arm_choices_text()
 _STRICT_TEXT = ('a parameter given to the node (file or command line) that it does not know '
                 '(a misspelt name, which ROS 2 would ignore): false = a warning naming the '
                 'closest known name; true = refuse to start (configure fails)')
@@ -74,7 +78,7 @@ _NONNEG = dict(low=0.0, high=INF, high_inclusive=False)
 PLANT_PARAMETERS = (
     Param('scenario', 'str', 'paper', 'preset giving the defaults of the parameters marked '
           'preset (perturbations, noise, pose)', choices=tuple(sorted(SCENARIOS))),
-    Param('arm', 'str', 'anat3', f'the arm model: {_ARM_TEXT}'),
+    Param('arm', 'str', DEFAULT_ARM, f'the arm model: {_ARM_TEXT}'),
     Param('joints', 'str_list', (), "names published for the arm's joints, in the model's "
           'order (= the order of the effort command); default: the model\'s joint names; '
           'renaming keeps the count'),
@@ -153,28 +157,11 @@ PLANT_PARAMETERS = (
 )
 
 # --- controller -------------------------------------------------------------------------------
-_REFERENCE = Scenario().reference  # the preset's reference kind (sinusoid)
-#: The reference modes (:data:`anat_control.control.core.MODES`); a real arm starts in hold.
-REFERENCE_MODES = ('hold', 'trajectory', 'sinusoid', 'quintic')
-REFERENCE_PARAMETERS = (
-    Param('reference', 'str', 'hold', 'hold: keep the measured pose (q_d = q at the first state '
-          'and after every restart); trajectory: hold, and follow what arrives on '
-          '~/joint_trajectory; sinusoid, quintic: the built-in generators of the paper\'s '
-          f'scenario (the arm files use {_REFERENCE["kind"]})', choices=REFERENCE_MODES),
-    Param('reference_amplitude', 'per_joint', (0.5, 0.4, 0.3),
-          'sinusoid: amplitude A per joint (rad); default: the paper\'s 0.5, 0.4, 0.3 on '
-          'the first three joints, 0 on the others'),
-    Param('reference_omega', 'float', 1.0, 'sinusoid: ω (rad/s)', low=0.0,
-          low_inclusive=False, high=INF, high_inclusive=False),
-    Param('reference_offset', 'per_joint', 0.0,
-          'sinusoid: offset per joint (rad): q_d = offset + A sin(ωt)'),
-    Param('move_start', 'per_joint', 0.0, 'quintic: start per joint (rad)'),
-    Param('move_goal', 'per_joint', (0.5, 0.4, 0.3),
-          'quintic: goal per joint (rad); default: 0.5, 0.4, 0.3, then 0'),
-    Param('move_duration', 'float', 4.0, 'quintic: duration of the move (s)', low=0.0,
-          low_inclusive=False, high=INF, high_inclusive=False),
-    Param('move_t_start', 'float', 1.0, 'quintic: start time of the move (s)', **_NONNEG),
-)
+#: The reference modes (:data:`anat_control.control.options.MODES`); a real arm starts in hold.
+REFERENCE_MODES = MODES
+#: The reference mode, then each generated kind's parameters (its module in
+#: :mod:`anat_control.reference.kinds`, found through :mod:`anat_control.reference.registry`).
+REFERENCE_PARAMETERS = (REFERENCE_MODE, *KIND_PARAMETERS)
 
 # --- trajectory mode: limits and tolerances, JTC's names where JTC has the setting ---------
 #: The one place where the ROS encoding of "no position limit" is defined: a joint whose
@@ -183,52 +170,40 @@ REFERENCE_PARAMETERS = (
 ROS_NO_POSITION_LIMIT = 0.0
 #: The ROS encoding of "not checked" of every tolerance (JTC's 0).
 ROS_NOT_CHECKED = 0.0
-_FINITE = dict(low=-INF, high=INF, low_inclusive=False, high_inclusive=False)
-TRAJECTORY_PARAMETERS = (
-    Param('position_min', 'per_joint', ROS_NO_POSITION_LIMIT,
-          'trajectory: lowest position a trajectory point may give, per joint (rad); a joint '
-          'with position_min = position_max = 0 has no limits', **_FINITE),
-    Param('position_max', 'per_joint', ROS_NO_POSITION_LIMIT,
-          'trajectory: highest position a trajectory point may give, per joint (rad); 0 and 0 '
-          '= no limits', **_FINITE),
-    Param('path_tolerance', 'per_joint', ROS_NOT_CHECKED,
-          'trajectory: largest |ε| per joint while a trajectory runs, else it is aborted and '
-          "the arm holds (rad); JTC's constraints.<joint>.trajectory; 0 = not checked",
-          read_only=False, **_NONNEG),
-    Param('goal_tolerance', 'per_joint', ROS_NOT_CHECKED,
-          'trajectory: largest |ε| per joint at the end for the goal to succeed (rad); '
-          "JTC's constraints.<joint>.goal; 0 = not checked", read_only=False, **_NONNEG),
-    Param('stopped_velocity_tolerance', 'float', 0.01,
-          'trajectory: largest |q̇ − q̇_d| at the end for the goal to succeed (rad/s); '
-          "JTC's constraints.stopped_velocity_tolerance; 0 = not checked", read_only=False,
-          **_NONNEG),
-    Param('goal_time', 'float', 0.0,
-          'trajectory: time after the last point to meet the goal tolerances, else the goal '
-          "is aborted (s); JTC's constraints.goal_time; 0 = wait without limit",
-          read_only=False, **_NONNEG),
-    Param('start_tolerance', 'per_joint', 0.01,
-          'trajectory: largest distance of a first point at time_from_start 0 from the '
-          'desired position, per joint (rad), else the goal is refused (JTC would jump to '
-          'it); 0 = not checked', read_only=False, **_NONNEG),
-    Param('allow_partial_joints_goal', 'bool', False,
-          'trajectory: accept goals that name only some joints (the others hold); as JTC\'s',
-          read_only=False),
-    Param('allow_nonzero_velocity_at_trajectory_end', 'bool', False,
-          'trajectory: accept goals whose last point has a non-zero velocity or acceleration; '
-          "as JTC's", read_only=False),
-    Param('interpolation_method', 'str', 'splines',
-          "trajectory: JTC's: splines (linear, cubic or quintic segments, by what the points "
-          "give) or none (each point's values from its time on: steps)",
-          choices=('splines', 'none'), read_only=False),
-    Param('cmd_timeout', 'float', 0.0,
-          "trajectory: JTC's: a goal not finished this long after its last point is aborted "
-          'and the arm holds (s); must exceed goal_time; 0 = never', read_only=False,
-          **_NONNEG),
-    Param('continuous_joints', 'str_list', ('',),
-          'trajectory: joints that turn without limit (angles wrap at ±π: goals take the short '
-          "way, errors are wrapped); JTC reads them from the URDF; [''] = none"),
-)
+#: What the ROS parameters say differently from the core's settings (the encodings above).
+_ROS_TRAJECTORY = {
+    'position_min': dict(default=ROS_NO_POSITION_LIMIT, description=(
+        'trajectory: lowest position a trajectory point may give, per joint (rad); a joint '
+        'with position_min = position_max = 0 has no limits')),
+    'position_max': dict(default=ROS_NO_POSITION_LIMIT, description=(
+        'trajectory: highest position a trajectory point may give, per joint (rad); 0 and 0 '
+        '= no limits')),
+    'start_tolerance': dict(description=(
+        'trajectory: largest distance of a first point at time_from_start 0 from the '
+        'desired position, per joint (rad), else the goal is refused (JTC would jump to '
+        'it); 0 = not checked')),
+    'continuous_joints': dict(default=('',), description=(
+        'trajectory: joints that turn without limit (angles wrap at ±π: goals take the short '
+        "way, errors are wrapped); JTC reads them from the URDF; [''] = none")),
+}
+
+
+def _ros_trajectory_parameter(param: Param) -> Param:
+    """The controller parameter of a trajectory setting: finite numbers (the core's inf is
+    the ROS encodings' 0), and what :data:`_ROS_TRAJECTORY` says."""
+    changes = dict(_ROS_TRAJECTORY.get(param.name, {}))
+    if param.type in ('float', 'per_joint'):
+        if param.low is None:
+            changes.update(low=-INF, low_inclusive=False)
+        if param.high is None:
+            changes.update(high=INF, high_inclusive=False)
+    return replace(param, **changes)
+
+
+TRAJECTORY_PARAMETERS = tuple(_ros_trajectory_parameter(p)
+                              for p in TRAJECTORY_SETTINGS_PARAMETERS)
 TRAJECTORY_PARAMETER_NAMES = tuple(p.name for p in TRAJECTORY_PARAMETERS)
+OPTION_PARAMETER_NAMES = tuple(p.name for p in OPTION_PARAMETERS)
 
 CONTROLLER_PARAMETERS = (
     Param('joints', 'str_list', ('joint1', 'joint2', 'joint3'),
@@ -236,8 +211,8 @@ CONTROLLER_PARAMETERS = (
           'joint_states)'),
     *LAW_PARAMETERS,
     Param('model_file', 'str', '',
-          "the arm model M̄ is taken from with m_bar_source model: ur5e, panda, anat3 or "
-          "the path of a URDF/MJCF file (as the plant's arm; a relative path from the working "
+          "the arm model M̄ is taken from with m_bar_source model: "
+          f"{_ARM_TEXT} (as the plant's arm; a relative path from the working "
           "directory); the controller's joints are found in it by name; empty = "
           'robot_description'),
     Param('robot_description', 'str', '',
@@ -246,22 +221,7 @@ CONTROLLER_PARAMETERS = (
           '(package:// meshes are dropped: M(q) needs only the inertials)'),
     *REFERENCE_PARAMETERS,
     *TRAJECTORY_PARAMETERS,
-    Param('state_timeout_s', 'float', 0.5, 'stop commanding when no state came for this long '
-          '(wall s; a running trajectory is aborted); the next state restarts the law, '
-          'holding the measured pose (see resume_after_stop); 0 = off', **_NONNEG),
-    Param('on_state_timeout', 'str', 'zero', 'zero: send one zero command on a timeout; '
-          'silent: none', choices=('zero', 'silent')),
-    Param('max_state_age_s', 'float', 0.1, 'refuse a state older than this (s, against the '
-          'estimated offset of the stamps to the local clock; real time only) and restart the '
-          'law from the measured effort at the next fresh one; 0 = no limit', **_NONNEG),
-    Param('resume_after_stop', 'str', 'hold', 'after a stop (state timeout, deactivation) '
-          'the next state restarts the law: hold = holding the measured pose in every '
-          'reference mode; reference = sinusoid and quintic go on with their time (the demo '
-          "of the paper's scenario; hold and trajectory always hold)",
-          choices=('hold', 'reference')),
-    Param('lockstep', 'bool', False, 'the plant waits for each answer (a lockstep plant): '
-          'every state is answered in order, no age is measured, so the run is the offline '
-          "one; real time (false): only the newest waiting state is answered"),
+    *OPTION_PARAMETERS,
     Param('autostart', 'bool', False, 'configure and activate at start; false = a managed '
           'node, unconfigured until its lifecycle services are called (as ros2_control '
           'controllers wait for their spawner); bringup activates it'),
@@ -297,3 +257,6 @@ NODE_PARAMETERS = {
     topics.CONTROLLER_NODE: by_name(CONTROLLER_PARAMETERS),
     topics.RECORDER_NODE: by_name(RECORDER_PARAMETERS),
 }
+#: The controller parameters that may change while it runs (``read_only=False``): the node
+#: applies each (:func:`anat_control.configuration.runtime.apply_changes`) or refuses it.
+CONTROLLER_CHANGEABLE = tuple(p.name for p in CONTROLLER_PARAMETERS if not p.read_only)

@@ -48,11 +48,10 @@ came late, the commands had not stopped) keeps the reference of every mode going
 ``resume_after_stop``.
 
 Stale states and the newest state (real time). A state is refused as ``STALE`` when it is
-older than ``max_state_age_s`` (0 = no limit; by default :data:`DEFAULT_MAX_STATE_AGE_S`, but
-0 when ``state_timeout_s`` is 0: a controller that never times its states out uses the local
-clock for nothing, as in the lockstep bringup, where wall time means nothing) by the
-receiving node's clock. The driver's stamps come from another host's clock (or are sim time),
-so the age is measured against an estimate of the stamp-to-local offset kept while running
+older than ``max_state_age_s`` (0 = no limit; default 0.1 s,
+:data:`~anat_control.control.options.DEFAULT_MAX_STATE_AGE_S`) by the receiving node's clock.
+The driver's stamps come from another host's clock (or are sim time), so the age is
+measured against an estimate of the stamp-to-local offset kept while running
 (:class:`~anat_control.control.stamp_clock.StampClock`: age = how much longer this state took
 than the least-delayed ones; the first state has age 0, a clock stepped back starts the
 estimate again). A stale state changes nothing (law, reference, stamps) and is not a sign of
@@ -85,9 +84,9 @@ Lockstep. With ``lockstep`` (the plant waits for each answer, as a lockstep plan
 offline simulator does) no state is ever stale or superseded: the age is not measured (sim
 time runs at any rate against the wall clock there, and a re-sent state comes 0.5 s late by
 design) and every state is answered, so a lockstep run stays bit-identical to the offline
-simulator. The same holds without ``lockstep`` when ``state_timeout_s`` is 0 and no
-``max_state_age_s`` is given (as the lockstep bringup sets it): the local clock is then used
-for nothing (:attr:`ControllerCore.uses_local_clock`).
+simulator. The same holds without ``lockstep`` when ``state_timeout_s`` and
+``max_state_age_s`` are both 0: the local clock is then used for nothing
+(:attr:`ControllerCore.uses_local_clock`).
 
 Refusals (:class:`RefusalReason`): a malformed message (missing or duplicate names, lengths
 that differ, JointMap's errors, an ``effort`` of another length), a non-finite position or
@@ -105,15 +104,12 @@ since the last call), read by :mod:`anat_control.control.diagnostics`.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, fields, replace
-import enum
-import math
-from typing import NamedTuple
+from dataclasses import replace
 
 import numpy as np
 
-from ..laws import LAW_PARAMETERS, LawError, LawSettings, TdeLaw, make_law
-from ..reference import Hold, make_reference
+from ..laws import LawError, LawSettings, TdeLaw, make_law
+from ..reference import Hold
 from ..reference.trajectory import (
     GoalStatus,
     Outcome,
@@ -122,184 +118,34 @@ from ..reference.trajectory import (
     TrajectorySettings,
     near,
 )
+from .answers import (  # noqa: F401 - CoreCounters: re-exported
+    Command,
+    CoreCounters,
+    RefusalReason,
+    Refused,
+    Start,
+    StateSample,
+    Stop,
+)
+from .core_settings import CoreSettings
 from .joint_map import JointMap, JointStateError, _as_array
+from .options import (  # noqa: F401 - MODES, ON_STATE_TIMEOUT, RESUME_AFTER_STOP: re-exported
+    GENERATED,
+    MODES,
+    ON_STATE_TIMEOUT,
+    OPTIONS_BY_NAME,
+    REFERENCE_MODE,
+    RESUME_AFTER_STOP,
+    CoreOptions,
+)
 from .stamp_clock import StampClock
 
-MODES = ('hold', 'trajectory', 'sinusoid', 'quintic')
-GENERATED = ('sinusoid', 'quintic')  # reference modes sampled at t, not anchored to the arm
-ON_STATE_TIMEOUT = ('zero', 'silent')
-RESUME_AFTER_STOP = ('hold', 'reference')
 NS_PER_S = 1_000_000_000
-#: max_state_age_s by default (s). Above what a healthy link and host add to a state's delay
-#: (scheduling jitter of a non-real-time host, ms; a reliable sample repaired by DDS, tens of
-#: ms), so fresh states are never refused; far below the cut's queue (states up to 1.07 s old
-#: in issue 8) and below the 0.5 s state and command timeouts, so a cut shorter than the
-#: timeouts is caught too; and 10 periods at 100 Hz (100 at 1 kHz): a command computed from
-#: a state older than that acts on an arm that has moved on under another torque.
-DEFAULT_MAX_STATE_AGE_S = 0.1
 #: goal id of a goal the core refused before the follower saw it (no id was given out)
 NO_GOAL_ID = 0
 
 
-class RefusalReason(enum.Enum):
-    """Why a state was not answered."""
-
-    MALFORMED = 'malformed message'
-    NOT_FINITE = 'non-finite value'
-    OLDER_STAMP = 'stamp older than the last'
-    LAW = 'refused by the law'
-    STALE = 'older than max_state_age_s'
-    SUPERSEDED = 'a newer state was answered'
-    SUPERVISOR = 'stopped by the supervisor'
-
-
-class StateSample(NamedTuple):
-    """One joint state as :meth:`ControllerCore.on_state` takes it (for :meth:`on_states`)."""
-
-    stamp_ns: int
-    names: object
-    position: object
-    velocity: object
-    effort: object = None
-
-
-@dataclass(frozen=True)
-class CoreCounters:
-    """The core's cumulative counters (:meth:`ControllerCore.counters`), for diagnostics.
-
-    ``refused`` is by :class:`RefusalReason` value (every reason, 0 when none);
-    ``last_answer_local_s`` the local time (``wall_time_s``) of the last state answered (None
-    before any); ``stop_reason`` the reason of the last stop while stopped (None when active
-    or never stopped), ``timed_out`` whether that stop was a state timeout; ``goal_id`` /
-    ``pending_goal_id`` the trajectory goals running and waiting (``trajectory`` mode),
-    ``last_goal_status`` the last goal outcome decided; ``state_age_s`` the age of the last
-    state seen (None in lockstep), ``clock_steps`` how often the stamps' clock stepped back,
-    ``late_feedbacks`` the samples whose τ_{k−1} was the measured effort (module docstring).
-    """
-
-    answered: int
-    refused: Mapping
-    repeated: int
-    stops: int
-    timeouts: int
-    active: bool
-    last_answer_local_s: float | None
-    stop_reason: str | None
-    timed_out: bool
-    mode: str
-    goal_id: int | None
-    pending_goal_id: int | None
-    last_goal_status: GoalStatus | None
-    state_age_s: float | None
-    clock_steps: int
-    late_feedbacks: int
-
-
-@dataclass(frozen=True)
-class Refused:
-    """A state the core did not answer; nothing changed. ``message`` says what is wrong."""
-
-    stamp_ns: int
-    reason: RefusalReason
-    message: str
-
-    def __str__(self) -> str:
-        return f'state at {self.stamp_ns} ns refused ({self.reason.value}): {self.message}'
-
-
-@dataclass(frozen=True)
-class Start:
-    """How the law (re)started at a state.
-
-    Attributes
-    ----------
-    cause : ``'first state'``, ``'restart after: <reason of the stop>'`` or ``'law changed'``.
-    tau_init : τ_init of the law's first sample (N·m, controller joint order).
-    tau_init_from : ``'measured effort'``, ``'tau_init setting'`` (with why, when an effort was
-        given but not usable) or ``'last torque sent'``.
-    time_origin_ns : the stamp at which t = 0.
-    time_restarted : whether t starts again at 0 at this state (else the reference time goes
-        on, ``sinusoid``/``quintic`` only).
-    """
-
-    cause: str
-    tau_init: np.ndarray
-    tau_init_from: str
-    time_origin_ns: int
-    time_restarted: bool
-
-    def describe(self) -> str:
-        """One log line."""
-        clock = 't restarts at 0' if self.time_restarted else 'reference time goes on'
-        return f'law started ({self.cause}): τ_init from {self.tau_init_from}, {clock}'
-
-
-@dataclass(frozen=True)
-class Command:
-    """The answer to one state. Arrays are per controlled joint, in the controller's order.
-    The core keeps the last answer (a repeat shares its arrays, a stop holds its q): do not
-    modify them.
-
-    ``q_d, dq_d, ddq_d`` are the reference, ``q, dq`` the feedback, ``error_q, error_dq`` the
-    error as JTC's controller state gives it (reference − feedback; the law's ε of eq. (4) is
-    q − q_d = −error_q) and ``tau`` the output. ``signals`` are the law's τ, ε, σ (eq. 4),
-    S (eq. 9) and Ĥ (eq. 15) of the sample (:data:`anat_control.laws.SIGNALS`). ``t`` is the
-    law's time (s). ``goal_id`` is the trajectory goal being followed (None otherwise),
-    ``start`` is set when the law (re)started at this state, and ``repeat`` is True when this
-    is the answer to a re-sent stamp (the node then only re-sends the command).
-    """
-
-    stamp_ns: int
-    t: float
-    tau: np.ndarray
-    q_d: np.ndarray
-    dq_d: np.ndarray
-    ddq_d: np.ndarray
-    q: np.ndarray
-    dq: np.ndarray
-    error_q: np.ndarray
-    error_dq: np.ndarray
-    signals: Mapping
-    goal_id: int | None = None
-    start: Start | None = None
-    repeat: bool = False
-
-
-@dataclass(frozen=True)
-class Stop:
-    """The core stopped commanding (a state timeout or :meth:`ControllerCore.stop`).
-
-    ``zero_command`` is the one zero-effort command to send, or None (``silent``);
-    ``statuses`` the goals aborted by the stop (also in :meth:`ControllerCore.drain_statuses`);
-    ``silent_s`` how long no state came (None for a requested stop).
-    """
-
-    reason: str
-    last_stamp_ns: int | None
-    zero_command: np.ndarray | None
-    statuses: tuple
-    silent_s: float | None = None
-
-
-def _json_ready(value):
-    """Plain JSON values: lists for arrays and tuples, None for inf and NaN."""
-    if isinstance(value, np.ndarray):
-        value = value.tolist()
-    if isinstance(value, (list, tuple)):
-        return [_json_ready(v) for v in value]
-    if isinstance(value, Mapping):
-        return {str(k): _json_ready(v) for k, v in value.items()}
-    if isinstance(value, (np.floating, float)):
-        value = float(value)
-        return value if math.isfinite(value) else None
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, np.bool_):
-        return bool(value)
-    return value
-
-
-class ControllerCore:
+class ControllerCore(CoreSettings):
     """Stamp checks, starts and restarts, timeouts, reference switching, settings.
 
     Parameters
@@ -316,19 +162,12 @@ class ControllerCore:
         generator's own (for three joints).
     trajectory_settings : TrajectorySettings, optional
         Limits and tolerances of ``trajectory`` mode (default: ``TrajectorySettings(joints)``).
-    state_timeout_s : float
-        Stop commanding when no state came for this long (s of ``wall_time_s``); 0 = never.
-    on_state_timeout : ``'zero'`` (send one zero command on a stop) or ``'silent'``.
-    max_state_age_s : float, optional
-        Refuse (``STALE``) a state older than this (s, by the offset-corrected local clock;
-        module docstring); 0 = no limit. Default (None): :data:`DEFAULT_MAX_STATE_AGE_S`,
-        or 0 while ``state_timeout_s`` is 0.
-    lockstep : bool
-        The plant waits for each answer (a lockstep plant, the offline simulator): no age
-        check, and :meth:`on_states` answers every state. Default False (real time).
-    resume_after_stop : ``'hold'`` or ``'reference'``
-        What ``sinusoid`` and ``quintic`` do at the restart after a stop: hold the measured
-        pose (default) or go on with the reference time (module docstring).
+    options : CoreOptions, optional
+        The core's own options (:mod:`anat_control.control.options`: ``state_timeout_s``,
+        ``on_state_timeout``, ``max_state_age_s``, ``resume_after_stop``, ``lockstep``, each
+        defined once, with its default, as a Param); default ``CoreOptions()``.
+    **option_values
+        Any of those options by name, replacing the value of ``options``.
     inertia_model : callable, optional
         ``q -> M(q)`` (n, n) of the controlled joints in their order (e.g.
         :class:`~anat_control.arms.inertia.ModelInertia`): the arm model the law takes M̄
@@ -343,15 +182,12 @@ class ControllerCore:
     def __init__(self, joints, law_settings: LawSettings | Mapping | None = None,
                  reference: str = 'hold', *, reference_settings: Mapping | None = None,
                  trajectory_settings: TrajectorySettings | None = None,
-                 state_timeout_s: float = 0.5, on_state_timeout: str = 'zero',
-                 max_state_age_s: float | None = None, lockstep: bool = False,
-                 resume_after_stop: str = 'hold', inertia_model=None):
+                 options: CoreOptions | None = None, inertia_model=None,
+                 **option_values):
         self._map = JointMap(joints)
         self.joints = self._map.joints
         n = len(self.joints)
-        if reference not in MODES:
-            raise ValueError(f'reference must be one of {list(MODES)}, got {reference!r}')
-        self.mode = reference
+        self.mode = REFERENCE_MODE.validate(reference)
         self._generator, self._reference_settings = self._make_generator(
             reference, reference_settings)
         self._trajectory_settings = self._checked_trajectory_settings(
@@ -362,14 +198,11 @@ class ControllerCore:
             LawSettings() if law_settings is None else law_settings, inertia_model)
         self._law: TdeLaw = make_law(self._law_settings, n_joints=n,
                                      inertia_model=inertia_model)
-        self.state_timeout_s, self.on_state_timeout = self._checked_timeout(
-            state_timeout_s, on_state_timeout)
-        self._max_age_given = (None if max_state_age_s is None else
-                               self._checked_age(max_state_age_s))
-        if not isinstance(lockstep, (bool, np.bool_)):
-            raise ValueError(f'lockstep must be True or False, got {lockstep!r}')
-        self.lockstep = bool(lockstep)
-        self.resume_after_stop = self._checked_resume(resume_after_stop)
+        unknown = sorted(set(option_values) - set(OPTIONS_BY_NAME))
+        if unknown:
+            raise TypeError(f'ControllerCore got unknown options {unknown}; known: '
+                            f'{list(OPTIONS_BY_NAME)}')
+        self._options: CoreOptions = (options or CoreOptions()).replace(**option_values)
         self._stamp_clock = StampClock()
         self._sync_stamp_clock()
 
@@ -438,11 +271,30 @@ class ControllerCore:
         return self._last_ns
 
     @property
+    def options(self) -> CoreOptions:
+        """The options in effect (change them through :meth:`configure`)."""
+        return self._options
+
+    @property
+    def state_timeout_s(self) -> float:
+        return self._options.state_timeout_s
+
+    @property
+    def on_state_timeout(self) -> str:
+        return self._options.on_state_timeout
+
+    @property
     def max_state_age_s(self) -> float:
-        """The age limit in effect (s; 0 = none): as given, else the default (see Parameters)."""
-        if self._max_age_given is not None:
-            return self._max_age_given
-        return DEFAULT_MAX_STATE_AGE_S if self.state_timeout_s > 0 else 0.0
+        """The age limit in effect (s; 0 = none)."""
+        return self._options.max_state_age_s
+
+    @property
+    def resume_after_stop(self) -> str:
+        return self._options.resume_after_stop
+
+    @property
+    def lockstep(self) -> bool:
+        return self._options.lockstep
 
     @property
     def uses_local_clock(self) -> bool:
@@ -619,7 +471,11 @@ class ControllerCore:
             # The supervisor found the loop outside its band at the smallest M̄ it may use:
             # this command is not sent; the configured stop follows, and states are refused
             # until the settings change (configure) or the node is reactivated.
-            self._supervisor_stop = f'supervisor: {supervisor.stop_reason}'
+            reason = supervisor.stop_reason
+            if supervisor.stop_joint is not None:  # the joint by its name
+                joint = supervisor.stop_joint
+                reason = reason.replace(f'joint {joint}:', f'{self.joints[joint]}:', 1)
+            self._supervisor_stop = f'supervisor: {reason}'
             self.supervisor_stopped = self.stop(self._supervisor_stop)
             return self._refuse(stamp_ns, RefusalReason.SUPERVISOR, self._supervisor_stop)
         return command
@@ -886,180 +742,3 @@ class ControllerCore:
         """The goal statuses decided since the last call, oldest first (for the status topic)."""
         statuses, self._statuses = self._statuses, []
         return statuses
-
-    # --- settings --------------------------------------------------------------------------
-    def configure(self, law_settings: LawSettings | Mapping | None = None,
-                  trajectory_settings: TrajectorySettings | None = None, *,
-                  state_timeout_s: float | None = None,
-                  on_state_timeout: str | None = None,
-                  max_state_age_s: float | None = None,
-                  resume_after_stop: str | None = None) -> dict:
-        """Change settings at run time; everything is validated before anything changes.
-
-        A change of law (``law``) restarts it at the next state (bumpless: τ_init from the
-        measured effort, else the last torque sent); gains take effect at the next state.
-
-        Returns
-        -------
-        dict
-            :meth:`settings`, as now in effect.
-
-        Raises
-        ------
-        ValueError
-            Naming what is wrong; nothing changed then.
-        """
-        law = self._law_settings if law_settings is None else \
-            self._checked_law_settings(law_settings)
-        trajectory = self._trajectory_settings if trajectory_settings is None else \
-            self._checked_trajectory_settings(trajectory_settings)
-        timeout, on_timeout = self._checked_timeout(
-            self.state_timeout_s if state_timeout_s is None else state_timeout_s,
-            self.on_state_timeout if on_state_timeout is None else on_state_timeout)
-        max_age = self._max_age_given if max_state_age_s is None else \
-            self._checked_age(max_state_age_s)
-        resume = self.resume_after_stop if resume_after_stop is None else \
-            self._checked_resume(resume_after_stop)
-        if law.law != self._law_settings.law:
-            self._law_fresh = True
-        if self._supervisor_stop is not None:  # new settings: the user has seen the stop
-            self._supervisor_stop = None
-            self._law_fresh = True
-        self._law.configure(law)
-        self._law_settings = law
-        if self._follower is not None:
-            self._follower.configure(trajectory)
-        self._trajectory_settings = trajectory
-        self.state_timeout_s, self.on_state_timeout = timeout, on_timeout
-        self._max_age_given = max_age
-        self.resume_after_stop = resume
-        self._sync_stamp_clock()
-        return self.settings()
-
-    def settings(self) -> dict:
-        """The effective settings as JSON-ready values (inf as null), for the settings topic.
-
-        ``law`` is every law setting with per-joint ones as one value per joint
-        (``LawSettings.from_dict`` reads it back); ``reference`` the mode and its parameters;
-        ``trajectory`` the limits and tolerances (used in ``trajectory`` mode); the timeouts and
-        the joints.
-        """
-        n = self.n_joints
-        law = {}
-        for param in LAW_PARAMETERS:
-            value = getattr(self._law_settings, param.name)
-            if param.type == 'per_joint':
-                value = np.broadcast_to(np.asarray(value, dtype=float), (n,))
-            law[param.name] = value
-        trajectory = {f.name: getattr(self._trajectory_settings, f.name)
-                      for f in fields(self._trajectory_settings) if f.name != 'joints'}
-        return _json_ready({
-            'joints': list(self.joints),
-            'law': law,
-            'reference': {'mode': self.mode, **self._reference_settings},
-            'time_origin': (('first state; after a stop the measured pose is held'
-                             if self.resume_after_stop == 'hold' else
-                             'first state; goes on across restarts unless the stamps go back')
-                            if self.mode in GENERATED else 'every start of the law'),
-            'resume_after_stop': self.resume_after_stop,
-            'trajectory': trajectory,
-            'state_timeout_s': self.state_timeout_s,
-            'on_state_timeout': self.on_state_timeout,
-            'max_state_age_s': self.max_state_age_s,
-            'lockstep': self.lockstep,
-            'supervisor': self.supervisor_report(),
-            # where M̄(q) of m_bar_source model comes from (None: no model given)
-            'inertia_model': getattr(self._law.inertia_model, 'source',
-                                     None if self._law.inertia_model is None else 'given'),
-        })
-
-    def supervisor_report(self) -> dict | None:
-        """The supervisor's M̄ in effect, its measured TDE gains, its changes and a stop
-        (None without a supervisor)."""
-        supervisor = self._law.supervisor
-        if supervisor is None:
-            return None
-        return _json_ready({
-            'm_bar': supervisor.m_bar, 'scale': supervisor.scale,
-            'measured_tde_gain': supervisor.measured_gain,
-            'events': [event.to_dict(self.joints) for event in supervisor.events],
-            'stop': self._supervisor_stop})
-
-    # --- checks ----------------------------------------------------------------------------
-    def _checked_law_settings(self, settings, inertia_model=None) -> LawSettings:
-        if isinstance(settings, Mapping):
-            settings = LawSettings.from_dict(dict(settings))
-        if not isinstance(settings, LawSettings):
-            raise ValueError(f'law settings must be a LawSettings or a mapping, got {settings!r}')
-        settings.arrays(self.n_joints)  # every field, for this many joints (names the field)
-        law = getattr(self, '_law', None)
-        if settings.m_bar_source == 'model' and inertia_model is None and \
-                (law is None or law.inertia_model is None):
-            raise ValueError("m_bar_source model needs the arm's model: the controller has "
-                             "none (parameters 'model_file', 'robot_description')")
-        return settings
-
-    def _checked_trajectory_settings(self, settings) -> TrajectorySettings:
-        if not isinstance(settings, TrajectorySettings):
-            raise ValueError(f'trajectory settings must be a TrajectorySettings, got {settings!r}')
-        if tuple(settings.joints) != self.joints:
-            raise ValueError(f'trajectory settings are for joints {list(settings.joints)}, the '
-                             f'controller controls {list(self.joints)}')
-        return settings
-
-    @staticmethod
-    def _checked_timeout(timeout, on_timeout) -> tuple[float, str]:
-        try:
-            timeout = float(timeout)
-        except (TypeError, ValueError):
-            raise ValueError(f'state_timeout_s must be a number of seconds, got {timeout!r}') \
-                from None
-        if not (math.isfinite(timeout) and timeout >= 0):
-            raise ValueError(f'state_timeout_s must be >= 0 s (0 = off), got {timeout!r}')
-        if on_timeout not in ON_STATE_TIMEOUT:
-            raise ValueError(f'on_state_timeout must be one of {list(ON_STATE_TIMEOUT)}, got '
-                             f'{on_timeout!r}')
-        return timeout, on_timeout
-
-    @staticmethod
-    def _checked_resume(resume) -> str:
-        if resume not in RESUME_AFTER_STOP:
-            raise ValueError(f'resume_after_stop must be one of {list(RESUME_AFTER_STOP)}, got '
-                             f'{resume!r}')
-        return resume
-
-    @staticmethod
-    def _checked_age(max_age) -> float:
-        try:
-            max_age = float(max_age)
-        except (TypeError, ValueError):
-            raise ValueError(f'max_state_age_s must be a number of seconds, got {max_age!r}') \
-                from None
-        if not (math.isfinite(max_age) and max_age >= 0):
-            raise ValueError(f'max_state_age_s must be >= 0 s (0 = no limit), got {max_age!r}')
-        return max_age
-
-    def _sync_stamp_clock(self) -> None:
-        """A stamp going back and older than the age limit is a clock step (a reordered state
-        that old would be refused anyway); without a limit, the estimator's default."""
-        self._stamp_clock.step_s = self.max_state_age_s or DEFAULT_MAX_STATE_AGE_S
-
-    def _make_generator(self, mode, settings) -> tuple[object | None, dict]:
-        """The sinusoid or quintic generator and its effective parameters (for settings())."""
-        if mode not in GENERATED:
-            if settings:
-                raise ValueError(f'reference_settings are for sinusoid or quintic, not {mode!r}')
-            return None, {}
-        generator = make_reference(mode, **dict(settings or {}))
-        if generator.n_joints != self.n_joints:
-            raise ValueError(f'the {mode} reference has {generator.n_joints} joints, the '
-                             f'controller {self.n_joints} ({list(self.joints)})')
-        effective = {}
-        for f in fields(generator):
-            value = getattr(generator, f.name)
-            if value is None:  # the sinusoid's offset: zeros
-                value = np.zeros(self.n_joints)
-            effective[f.name] = (np.broadcast_to(np.asarray(value, dtype=float),
-                                                 (self.n_joints,))
-                                 if np.ndim(value) else float(value))
-        return generator, effective

@@ -33,8 +33,10 @@ Serves (from configure on): ``~/follow_joint_trajectory``
 (control_msgs/action/FollowJointTrajectory, :mod:`anat_control.nodes.trajectory_action`) and
 ``~/query_state`` (control_msgs/srv/QueryTrajectoryState).
 
-Run-time parameter changes (``ros2 param set``): each value is checked by its definition, then
-all together by the core; a refused value names the parameter and the old one stays.
+Run-time parameter changes (``ros2 param set``) of the parameters defined changeable
+(``read_only=False``), through :func:`anat_control.configuration.runtime.apply_changes`: each
+value is checked by its definition, then all together by the core; a refused value names the
+parameter and the old one stays.
 """
 from __future__ import annotations
 
@@ -55,20 +57,21 @@ from trajectory_msgs.msg import JointTrajectory
 from .. import topics
 from ..configuration import (
     CONTROLLER_PARAMETERS,
-    LAW_PARAMETER_NAMES,
     NODE_PARAMETERS,
     TRAJECTORY_PARAMETER_NAMES,
+    controller_core_options,
     controller_core_reference,
     controller_defaults,
     controller_inertia_model,
     controller_joints,
     controller_law_settings,
     controller_trajectory_settings,
-    law_values,
     validate_values,
 )
+from ..configuration.runtime import apply_changes, check_changeable, group_changes
 from ..control.core import NO_GOAL_ID, Command, ControllerCore, RefusalReason, Refused
 from ..control.diagnostics import ControllerDiagnostics, unconfigured_report
+from ..control.options import OWN_MODES
 from ..control.qos import COMMAND_PUBLISHER_QOS
 from ..laws import SIGNALS, warm_up
 from ..reference.trajectory import (
@@ -98,6 +101,7 @@ PUBLISHER_DEPTH = 3000
 PROFILE_SAMPLES = 1_000_000
 STATE_QUEUE_DEPTH = 100  # also the most states taken at once in real time
 TRAJECTORY_QUEUE_DEPTH = 10  # JTC's
+CHANGED = {'law': 'gains', 'trajectory': 'trajectory settings', 'options': 'options'}  # logs
 NS_PER_S = 1_000_000_000
 STATUS_LEVEL = {Outcome.ACCEPTED: DiagnosticStatus.OK, Outcome.SUCCEEDED: DiagnosticStatus.OK,
                 Outcome.REPLACED: DiagnosticStatus.WARN, Outcome.REFUSED: DiagnosticStatus.ERROR,
@@ -223,12 +227,7 @@ class ControllerNode(LifecycleNode):
                 self.joints, controller_law_settings(checked, n), mode,
                 reference_settings=reference_settings,
                 trajectory_settings=controller_trajectory_settings(checked, self.joints),
-                state_timeout_s=checked['state_timeout_s'],
-                on_state_timeout=checked['on_state_timeout'],
-                max_state_age_s=checked['max_state_age_s'],
-                lockstep=checked['lockstep'],
-                resume_after_stop=checked['resume_after_stop'],
-                inertia_model=inertia_model)
+                options=controller_core_options(checked), inertia_model=inertia_model)
         except ValueError as error:
             raise ParameterError(str(error)) from error
 
@@ -247,38 +246,31 @@ class ControllerNode(LifecycleNode):
         self._effort_warned = False
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:
-        """Run-time changes of the law and of the trajectory tolerances: each value checked by
-        its definition, then all together by the core (a refused change names the parameter
-        and changes nothing); the settings are published again. Unconfigured, a value only
-        has to pass its definition: configure checks them all together."""
+        """Run-time changes of the changeable parameters (``read_only=False``: the law, the
+        trajectory tolerances, the core's options), through
+        :func:`~anat_control.configuration.runtime.apply_changes`: each value checked by its
+        definition, then all together by the core (a refused change names the parameter and
+        changes nothing); the settings are published again. Unconfigured, a value only has
+        to pass its definition: configure checks them all together."""
         given = {p.name: p.value for p in parameters}
-        law_given = {k: v for k, v in given.items() if k in LAW_PARAMETER_NAMES}
-        trajectory_given = {k: v for k, v in given.items() if k in TRAJECTORY_PARAMETER_NAMES}
-        if not law_given and not trajectory_given:
-            return SetParametersResult(successful=True)  # read-only ones are refused by rclpy
-        n = len(self.joints)
         try:
+            check_changeable(given)
+            if not any(group_changes(given)[g] for g in ('law', 'trajectory', 'options')):
+                return SetParametersResult(successful=True)  # not the controller's own
             if self.core is None:
-                validate_values(CONTROLLER, given, n_joints=n, node='controller')
+                validate_values(CONTROLLER, {k: v for k, v in given.items() if k in CONTROLLER},
+                                n_joints=len(self.joints), node='controller')
                 return SetParametersResult(successful=True)
-            law = None
-            if law_given:
-                law = self.core.law_settings.replace(**law_values(law_given, n))
-            trajectory, merged = None, None
-            if trajectory_given:
-                merged = {**self._trajectory_values, **validate_values(
-                    CONTROLLER, trajectory_given, n_joints=n, node='controller')}
-                trajectory = controller_trajectory_settings(merged, self.joints)
-            self.core.configure(law, trajectory)
+            timeout = self.core.state_timeout_s
+            self._trajectory_values, applied = apply_changes(
+                self.core, self._trajectory_values, given)
         except (ValueError, TypeError) as error:
             self.get_logger().warning(f'parameter change refused: {error}')
             return SetParametersResult(successful=False, reason=str(error))
-        if merged is not None:
-            self._trajectory_values = merged
-        if law_given:
-            self.get_logger().info(f'gains changed: {law_given}')
-        if trajectory_given:
-            self.get_logger().info(f'trajectory settings changed: {trajectory_given}')
+        for group, values in applied.items():
+            self.get_logger().info(f'{CHANGED[group]} changed: {values}')
+        if self.core.state_timeout_s != timeout:
+            self._restart_timer()
         self._publish_settings()
         return SetParametersResult(successful=True)
 
@@ -370,9 +362,7 @@ class ControllerNode(LifecycleNode):
             String, topics.SETTINGS,
             QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL))
-        timeout = self.core.state_timeout_s
-        timer = self.create_timer(min(0.05, timeout / 4) if timeout > 0 else 1.0,
-                                  self._on_timer)
+        timer = self._timer = self._new_timer()
         self._action = TrajectoryAction(self, self._action_monitor_rate)
         self._entities = [('subscription', self._state_sub), ('subscription', trajectory_sub),
                           *(('publisher', pub) for pub in self._publishers_of_answers()),
@@ -385,6 +375,19 @@ class ControllerNode(LifecycleNode):
         self._signals = JointState(name=[f'{s}/{j}' for s in SIGNALS for j in self.joints])
         self._state = JointTrajectoryControllerState(joint_names=list(self.joints),
                                                      speed_scaling_factor=1.0)
+
+    def _new_timer(self):
+        """The timer of the state timeout: a quarter of it (at most 50 ms), so a stop comes
+        at most that late."""
+        timeout = self.core.state_timeout_s
+        return self.create_timer(min(0.05, timeout / 4) if timeout > 0 else 1.0, self._on_timer)
+
+    def _restart_timer(self):
+        """A new state timeout (set at run time): the timer at its period."""
+        old, self._timer = self._timer, self._new_timer()
+        self._entities = [(kind, self._timer if entity is old else entity)
+                          for kind, entity in self._entities]
+        self.destroy_timer(old)
 
     def _publishers_of_answers(self):
         return [self._command_pub, self._reference_pub, self._signals_pub, self._state_pub]
@@ -508,7 +511,7 @@ class ControllerNode(LifecycleNode):
             f'{stop.reason}: stopped commanding'
             + (' after one zero command' if stop.zero_command is not None else '')
             + '; the next state restarts the law'
-            + (' holding the measured pose' if self.core.mode in ('hold', 'trajectory')
+            + (' holding the measured pose' if self.core.mode in OWN_MODES
                or self.core.resume_after_stop == 'hold' else ''))
         self.publish_statuses()
 

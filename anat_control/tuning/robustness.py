@@ -24,9 +24,8 @@ its metrics inf, drawn as a grey cell with a cross.
 The laws (:data:`LAB_LAWS`): NTSOSM-TDE, SMC-TDE, TDC, STA-TDE (registry laws, with the arm's
 own settings: ``config/arms/<arm>.yaml`` or, for ANAT-3, the paper's) and computed torque with
 the nominal model and a stated model error (:mod:`anat_control.laws.computed_torque`, default
-+10 % on every mass and inertia), which runs in this module's own closed loop
-(:func:`simulate_computed_torque`, the loop of :func:`anat_control.sim.simulate.simulate`:
-:func:`~anat_control.sim.simulate.closed_loop`).
++10 % on every mass and inertia), which runs through the closed loop of
+:func:`anat_control.sim.simulate.simulate` (:func:`simulate_computed_torque`).
 
 The runs go through the Engine (:mod:`anat_control.tuning.engine`) in chunks; the TDE laws'
 chunks through :func:`anat_control.sim.montecarlo.run_specs`. Every cell of a map has its
@@ -44,7 +43,7 @@ import time
 import numpy as np
 
 from ..analysis.trace import Trace
-from ..arms import SHIPPED_MODELS, model_path
+from ..arms import is_shipped, model_path
 from ..json_values import finite_or_none, to_json
 from ..laws import LawSettings
 from ..laws.computed_torque import ComputedTorqueSettings, make_computed_torque
@@ -219,7 +218,7 @@ def nominal_setup(arm: str = 'anat3') -> tuple[Scenario, LawSettings]:
         return get_scenario('paper'), LawSettings()
     from ..configuration import arm_file, model_file_parameters, offline_run, offline_run_nodes
 
-    if arm in SHIPPED_MODELS:
+    if is_shipped(arm):
         return offline_run(arm_file(arm), scenario='paper')
     model_path(arm)  # a clear error for a missing file or a wrong suffix
     return offline_run_nodes(model_file_parameters(arm), f'--arm {arm}', scenario='paper')
