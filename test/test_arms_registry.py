@@ -10,11 +10,14 @@ import pytest
 from anat_control.arms import MODELS_DIR, SHIPPED_ARMS, ArmModel, load_arm, model_path
 from anat_control.configuration import arm_file, load_parameter_file
 
+pytestmark = pytest.mark.unit
+
 ROOT = Path(__file__).resolve().parents[1]
 ARMS_DOC = (ROOT / 'docs' / 'arms.md').read_text()
 
 
 @pytest.mark.parametrize('arm', SHIPPED_ARMS, ids=lambda a: a.name)
+@pytest.mark.slow
 def test_each_shipped_arm_has_its_model(arm):
     if arm.model_file is not None:
         assert (MODELS_DIR / arm.model_file).is_file()

@@ -21,6 +21,8 @@ from anat_control.configuration.definitions import (
 from anat_control.configuration.runtime import GROUPS, UNAPPLIED, apply_changes
 from anat_control.control.core import Command, ControllerCore
 
+pytestmark = pytest.mark.unit
+
 CONTROLLER = NODE_PARAMETERS[topics.CONTROLLER_NODE]
 JOINTS = ('joint1', 'joint2', 'joint3')
 Q0 = np.array([0.1, -0.2, 0.3])
@@ -68,6 +70,7 @@ def effective(settings, name):
     return settings[name]
 
 
+@pytest.mark.slow
 def test_every_changeable_parameter_is_applied_by_one_of_the_settings():
     assert UNAPPLIED == ()
     taken = {name for names in GROUPS.values() for name in names}
@@ -85,6 +88,7 @@ REFUSED = {'m_bar_source': "needs the arm's model"}   # the core here has no arm
 
 
 @pytest.mark.parametrize('name', CONTROLLER_CHANGEABLE)
+@pytest.mark.slow
 def test_each_changeable_parameter_changes_on_a_running_core(name):
     param = CONTROLLER[name]
     core, trajectory = running_core()

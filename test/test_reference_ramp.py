@@ -19,6 +19,8 @@ from anat_control.sim.scenario import get_scenario
 from anat_control.sim.simulate import simulate
 from anat_control.tools.tune import reference_values
 
+pytestmark = pytest.mark.unit
+
 J3 = ('joint1', 'joint2', 'joint3')
 START, GOAL = np.array([0.1, -0.2, 0.0]), np.array([0.5, 0.2, -0.3])
 
@@ -71,6 +73,7 @@ def test_the_registry_line_makes_it_a_controller_mode_with_its_parameters():
     assert core.settings()['reference']['mode'] == 'ramp'
 
 
+@pytest.mark.slow
 def test_it_runs_offline_and_tune_builds_a_move_of_it():
     scenario = get_scenario('paper', duration=6.0).replace(
         q0=(0.0, 0.0, 0.0), reference={'kind': 'ramp', 'start': [0.0] * 3,
