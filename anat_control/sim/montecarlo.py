@@ -279,6 +279,14 @@ class RunMetrics:
                    settle_time_s=float(values['settle_time_s']))
 
     @classmethod
+    def from_rows(cls, results: Sequence, n: int, settle_time_s: float) -> RunMetrics:
+        """The metrics of runs of n joints given as ``(rows, finite)`` (:func:`loop_metrics`)."""
+        return cls(**{name: np.array([rows[i] for rows, _ in results], dtype=float).reshape(
+                          len(results), n) for i, name in enumerate(cls.ARRAYS)},
+                   finite=np.array([ok for _, ok in results], dtype=bool),
+                   settle_time_s=float(settle_time_s))
+
+    @classmethod
     def concatenate(cls, parts: Sequence[RunMetrics]) -> RunMetrics:
         """The metrics of several sets, in order (e.g. the chunks an Engine ran)."""
         if not parts:
@@ -699,18 +707,10 @@ def run_specs(scenario: Scenario, settings: LawSettings | None, specs: Sequence[
         raise ValueError(f'the compiled loop runs ANAT-3 only, without supervisor or M̄ '
                          f'from the model, not {scenario.arm!r} with {settings.supervisor!r}, '
                          f'{settings.m_bar_source!r}')
-    if not specs:
-        n = len(scenario.q0)
-        empty = np.zeros((0, n))
-        return RunMetrics(empty, empty.copy(), empty.copy(), empty.copy(),
-                          np.zeros(0, dtype=bool), float(settle_time_s))
-    if scenario.arm == 'anat3' and method != 'loop' and compiled_runs(settings):
+    if specs and scenario.arm == 'anat3' and method != 'loop' and compiled_runs(settings):
         return _anat3_runs(scenario, settings, specs, settle_time_s)
-    results = [run_one(scenario, settings, spec, settle_time_s) for spec in specs]
-    return RunMetrics(**{name: np.stack([rows[i] for rows, _ in results])
-                         for i, name in enumerate(RunMetrics.ARRAYS)},
-                      finite=np.array([ok for _, ok in results], dtype=bool),
-                      settle_time_s=float(settle_time_s))
+    return RunMetrics.from_rows([run_one(scenario, settings, spec, settle_time_s)
+                                 for spec in specs], len(scenario.q0), settle_time_s)
 
 
 def warm_up(laws: Sequence[str] | None = None) -> None:

@@ -180,12 +180,7 @@ def run_computed_torque(scenario: Scenario, settings: ComputedTorqueSettings | N
         results.append(loop_metrics(closed_loop(
             run, lambda n, run=run: _computed_torque_law(run, settings, n), diverge=True),
             settle_time_s))
-    n = len(scenario.q0)
-    return RunMetrics(**{name: np.array([rows[i] for rows, _ in results],
-                                        dtype=float).reshape(len(results), n)
-                         for i, name in enumerate(RunMetrics.ARRAYS)},
-                      finite=np.array([ok for _, ok in results], dtype=bool),
-                      settle_time_s=float(settle_time_s))
+    return RunMetrics.from_rows(results, len(scenario.q0), settle_time_s)
 
 
 def run_chunk(task: dict) -> RunMetrics:
