@@ -33,6 +33,8 @@ _MODULE_MARKS = re.compile(r'^pytestmark = (.+)$', re.M)
 #: Marks a test may carry besides its kind.
 EXTRA_MARKS = {
     'slow': 'takes 5 s or more alone on a 2-core machine (left out of the quick subset)',
+    'timed': 'asserts a wall-clock bound: scripts/test runs it in its serial phase, never '
+             'beside another test',
 }
 
 

@@ -24,7 +24,7 @@ import pytest
 
 from anat_control.tuning.robustness import BUDGETS, LAB_LAWS, MAPS
 
-pytestmark = pytest.mark.unit
+pytestmark = [pytest.mark.unit, pytest.mark.timed]  # the bar within 5 s of the start
 
 FIRST_BAR_S = 5.0  # the bound, from the start of the process
 MOVED_S = 120.0    # the bar must count runs done well within the run (~30-60 s here)

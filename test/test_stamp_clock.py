@@ -179,3 +179,20 @@ def test_an_age_limit_refuses_the_commands_a_cut_delayed():
     assert (limit.accepted, limit.refused) == (105, 1)
     with pytest.raises(ValueError, match='max_age_s'):
         AgeLimit(0.0)
+
+
+def test_a_held_start_repeats_its_stamp_and_the_states_after_it_are_not_old():
+    """The plant repeats its first stamp until the first command acts (0.33 s here), then its
+    time starts there: the states after the hold are at most one period (the wait for that
+    first command) older than the last held one, not the hold's 0.33 s."""
+    clock = StampClock()
+    stamp0 = WALL_STAMP0
+    for k in range(34):  # held: the same stamp every 10 ms
+        assert clock.observe(stamp0, LOCAL0 + 0.01 * k + 1e-4) == 0.0
+    resumed = LOCAL0 + 0.34
+    ages = [clock.observe(stamp0 + (k + 1) * 10 * MS, resumed + 0.01 * (k + 1) + 1e-4)
+            for k in range(100)]
+    assert max(ages) <= 0.0101
+    # a state that then waits in a queue is still old by its wait
+    assert clock.observe(stamp0 + 101 * 10 * MS, resumed + 1.01 + 0.25) == \
+        pytest.approx(0.25, abs=0.011)  # + up to the one period of the resume

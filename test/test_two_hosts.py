@@ -377,7 +377,11 @@ def test_a_cut_link_fires_the_timeouts_it_should_and_the_bag_keeps_every_state(c
     # the bag, once, in order.
     states = run.contents['/joint_states']
     assert states.count == run.published, (states.count, run.published)
-    assert np.all(np.diff(states.stamp_ns) > 0)
+    # In order: the held start repeats the first stamp until the first command acts (the
+    # plant's time starts there, docs/ros.md), then every stamp is later than the last.
+    steps = np.diff(states.stamp_ns)
+    held = np.argmax(steps > 0)
+    assert np.all(steps[:held] == 0) and np.all(steps[held:] > 0), steps[:held + 3]
     assert not run.contents.truncated
     # No non-finite command reached the plant's host.
     commands = run.contents['/effort_controller/commands']['data']

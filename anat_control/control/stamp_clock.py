@@ -29,6 +29,11 @@ that message (counted in :attr:`StampClock.steps`); a message merely reordered i
 older than the newest by about as much as it was delayed, so only one already too old to use
 is taken for a step, and the next normal message lowers D again at once.
 
+The newest stamp again means the sender's clock is held (the plant repeats its first
+stamp until the first command acts, then its time starts there): that message gets age 0 and
+D becomes its d, so the states after the hold are judged from where the sender's time
+resumed, not as old by the hold's length.
+
 The first message cannot be judged: it gets age 0 and its d is the first D (a first message
 that was itself delayed only makes D too high until a faster one comes, which is at once).
 
@@ -119,6 +124,14 @@ class StampClock:
             self._start(stamp_ns, local_ns, d)
             return 0.0
         self.samples += 1
+        if stamp_ns == self._newest_ns:
+            # The newest stamp again: the sender's clock is held (a held start repeats its
+            # first stamp until the first command acts, and its time starts there), so the
+            # offset moves with the local clock, and the states after the hold are not old.
+            self._floor_ns = d
+            self._local_ns = max(self._local_ns, local_ns)
+            self.last_age_s = 0.0
+            return 0.0
         self._floor_ns = min(floor, d)
         self._local_ns = max(self._local_ns, local_ns)
         if stamp_ns > self._newest_ns:
