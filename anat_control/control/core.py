@@ -388,6 +388,8 @@ class ControllerCore(CoreSettings):
             return self._refuse(stamp_ns, RefusalReason.SUPERVISOR, self._supervisor_stop)
         if self._active and stamp_ns == self._last_ns:
             self.repeated += 1
+            if self.uses_local_clock:  # a held driver's clock: the age floor moves with it
+                self._stamp_clock.observe(stamp_ns, wall_time_s)
             return replace(self._last_command, repeat=True, start=None)
         try:
             q, dq = self._map.extract(names, position, velocity)
