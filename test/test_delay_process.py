@@ -104,6 +104,12 @@ def test_a_supervisor_stop_stops_the_controller_and_says_why(nodes):
         'supervisor_min_scale:=1.0', config=params)
     probe = nodes.probe('probe', '/joint_states:JointState',
                         '/effort_controller/commands:Float64MultiArray')
+    # the plant waits for the probe's state subscription, not for its command one: the stop
+    # comes within 0.5 s of plant time (a fraction of a second of wall time in lockstep), so
+    # without this wait the probe can be matched to the controller's commands only after the
+    # last one (seen in CI: no command at all)
+    wait_until(lambda: probe.matched('/effort_controller/commands'), START_TIMEOUT_S,
+               "the probe matched to the controller's commands", watch=[controller, probe.proc])
     plant = nodes.node('plant', 'plant', 'clock:=lockstep', 'duration_s:=3.0',
                        'start_subscribers:=2', config=params)
     wait_until(lambda: 'stopped commanding' in controller.text(), START_TIMEOUT_S + 60,

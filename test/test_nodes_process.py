@@ -446,8 +446,11 @@ def check_bumpless_release(nodes, plant, probe, braked: dict) -> None:
                        f'{RELEASE_STATES} states after the release', watch=[plant, again])
     holding = braked['effort']
     assert after[0]['effort'] == holding, (after[0]['effort'], holding)
-    references = [m for m in probe.messages('/anat_controller/reference', since=restarted)]
-    assert references, 'no reference from the restarted controller'
+    # the probe discovers the new controller's reference publisher on its own schedule (the
+    # plant's match with its commands says nothing of it): wait for it, never assume it
+    references = wait_until(
+        lambda: probe.messages('/anat_controller/reference', since=restarted), START_TIMEOUT_S,
+        'a reference from the restarted controller', watch=[plant, again, probe.proc])
     assert all(m['position'] == braked['position'] for m in references), \
         (references[0]['position'], braked['position'])
     moved = np.abs(np.array([m['position'] for m in after]) - braked['position']).max(axis=0)
@@ -456,13 +459,7 @@ def check_bumpless_release(nodes, plant, probe, braked: dict) -> None:
     assert moved.max() <= RELEASE_DRIFT, moved
 
 
-BRAKE_KNOWN_FAILURE = pytest.mark.xfail(
-    reason='known since 2026-12-22: run after the zero_torque case, the probe receives no '
-           '~/reference at all (alone it passes); open, see the closing note', strict=False)
-
-
-@pytest.mark.parametrize('on_timeout', ['zero_torque',
-                                        pytest.param('brake', marks=BRAKE_KNOWN_FAILURE)])
+@pytest.mark.parametrize('on_timeout', ['zero_torque', 'brake'])
 def test_plant_applies_zero_torque_or_brakes_and_keeps_publishing_when_commands_stop(
         nodes, on_timeout):
     # brake: a standing arm, as test_controller_process's, without eq. (31)'s disturbance: the
