@@ -83,3 +83,40 @@ def test_chunks_and_bad_arguments():
     with pytest.raises(RuntimeError, match='serial'):
         assert Engine('serial').client is None
     assert Engine(workers=3).default_chunk(1000) == 84
+
+
+# A worker process as Dask's nanny makes it: numba imported (by the task's modules) before the
+# nanny's env sets NUMBA_NUM_THREADS=1; then the first parallel run starts numba's threads and
+# a later kernel compiles (a cache miss). Seen with `robustness --budget full` after an edit
+# of the simulator: the worker's warm-up failed with numba's "Cannot set NUMBA_NUM_THREADS".
+NANNY_ORDER = r'''
+import os, sys
+os.environ['NUMBA_NUM_THREADS'] = '2'   # what numba reads at import (the CPU count)
+import numba
+os.environ['NUMBA_NUM_THREADS'] = '1'   # the nanny's env, set afterwards
+if sys.argv[1] == 'sync':
+    from anat_control.tuning.engine import sync_numba_threads
+    sync_numba_threads()
+numba.set_num_threads(1)                # starts numba's threads
+
+
+@numba.njit(cache=False)
+def compiled_after_the_threads(x):
+    return x + 1
+
+
+print(compiled_after_the_threads(1), numba.config.NUMBA_NUM_THREADS)
+'''
+
+
+@pytest.mark.parametrize('sync', [False, True])
+def test_a_kernel_compiled_after_the_threads_start_in_a_worker(sync):
+    import subprocess
+    import sys
+    run = subprocess.run([sys.executable, '-c', NANNY_ORDER, 'sync' if sync else 'none'],
+                         capture_output=True, text=True, timeout=120)
+    if sync:
+        assert run.returncode == 0, run.stderr[-2000:]
+        assert run.stdout.split() == ['2', '1']  # compiled, on the environment's one thread
+    else:  # numba's refusal, which sync_numba_threads avoids
+        assert run.returncode != 0 and 'Cannot set NUMBA_NUM_THREADS' in run.stderr

@@ -50,6 +50,24 @@ def chunks(items: Sequence, size: int) -> list[list]:
     return [items[i:i + size] for i in range(0, len(items), size)]
 
 
+def sync_numba_threads() -> None:
+    """Make numba's thread count the environment's, before numba's threads start.
+
+    Dask's nanny sets a worker's ``env`` (:data:`WORKER_ENVIRONMENT`) in the worker process
+    after it has imported the task's modules, so numba may have read NUMBA_NUM_THREADS before
+    it was there (the CPU count). numba rereads its environment at every compilation and
+    refuses a changed thread count once its threads run: a kernel compiled in a worker after
+    the first parallel run (a cache miss: a new law, an upgraded package) then failed with
+    "Cannot set NUMBA_NUM_THREADS to a different value once the threads have been launched".
+    Rereading the environment here, before any kernel runs, makes both agree.
+    """
+    from numba.core import config
+    from numba.np.ufunc import parallel
+
+    if not parallel._is_initialized:  # numba's own guard (private; numba has no public one)
+        config.reload_config()
+
+
 def warm_worker(laws: Sequence[str] | None = None) -> float:
     """Import the simulator and load the compiled kernels of ``laws`` (default: the default
     law) from numba's cache (compiling them if the cache has none), numba on one thread; the
@@ -64,6 +82,7 @@ def warm_worker(laws: Sequence[str] | None = None) -> float:
     from ..laws import LAWS
     from ..sim import montecarlo
 
+    sync_numba_threads()
     # a worker is one process on one core: the compiled loop's threads would oversubscribe it
     numba.set_num_threads(1)
     anat3.warm_up()
@@ -329,4 +348,4 @@ def run_specs_task(task: tuple):
 
 
 __all__ = ['Engine', 'EngineError', 'WORKER_ENVIRONMENT', 'chunks', 'echo', 'run_specs_task',
-           'warm_worker']
+           'sync_numba_threads', 'warm_worker']
