@@ -15,9 +15,12 @@ state in → command published. The two ways in alternate in the same rounds (ac
 action, topic, ...), so a change of the machine's load falls on both.
 
 Figures (µs): p50/p99 of the processing per state during the stream, by way in, and during
-the hold before it; ``ratio.action_over_topic.p99`` (the issue's figure, target ≤ 1.2), and
-the ratio the stream test prints (stream with the action over the hold), which also counts
-what following a trajectory costs compared with holding.
+the hold before it, each in wall time (what the loop sees: the time the callback's thread
+waited for one of the two cores counts) and in the thread's CPU time (the callback's own
+work); ``ratio.action_over_topic.wall.p99`` is the issue's figure (target ≤ 1.2), the CPU
+ratio says whether the callback itself does more; and the ratio the stream test prints
+(stream with the action over the hold), which also counts what following a trajectory
+costs compared with holding.
 
 The machine may be a shared, noisy 2-core VM: the ratios compare samples taken side by side
 in one run; the result records the load average.
@@ -51,11 +54,15 @@ RATE_HZ = 100.0
 STREAM_RATE_HZ = 10.0
 HOLD_S = 3.0
 WAYS = ('action', 'topic')
+PARTS = ('stream', 'hold')
+# the profile's two times per state: wall (what the loop sees, preemption included) and the
+# callback thread's CPU time (its own work only)
+CLOCKS = {'wall': 'processing_us', 'cpu': 'processing_cpu_us'}
 RATIO_TARGET = 1.2  # issue 13: p99 with the action within 1.2x of the same run without it
 FULL = {'rounds': 3, 'stream_s': 20.0}
 QUICK = {'rounds': 1, 'stream_s': 3.0}
 NS = 1_000_000_000
-TABLE = {'columns': (('median', 10), ('p99', 10), ('n', 7)), 'name_width': 40,
+TABLE = {'columns': (('median', 10), ('p99', 10), ('n', 7)), 'name_width': 42,
          'unit_width': 6, 'target_width': 14}
 
 
@@ -204,13 +211,15 @@ def run_once(way: str, tag: str, stream_s: float, client: StreamClient, procs: P
         plant.stop(timeout_s=STOP_TIMEOUT_S)
         controller.stop(timeout_s=STOP_TIMEOUT_S)
     data = read_profile(profile)
-    processing = np.array(data['processing_us'])
     # the profile's samples are the answered states in order: the hold's, then the
-    # stream's (and the last goal's end)
-    hold = processing[held // 2:held]  # the hold's second half: warmed up
-    stream = processing[held:]
-    return {'way': way, 'answered': data['answered'], 'refused': data['refused'],
-            'hold': hold, 'stream': stream, 'goals': goals}
+    # stream's (and the last goal's end); the hold's second half (warmed up)
+    run = {'way': way, 'answered': data['answered'], 'refused': data['refused'],
+           'goals': goals}
+    for clock, key in CLOCKS.items():
+        processing = np.array(data[key])
+        run[('hold', clock)], run[('stream', clock)] = processing[held // 2:held], \
+            processing[held:]
+    return run
 
 
 def main(argv=None) -> int:
@@ -234,7 +243,7 @@ def main(argv=None) -> int:
     env = ros_environment(work)
     procs = Processes(env, work / 'logs', cwd=REPO)
     client = StreamClient(int(env['ROS_DOMAIN_ID']))
-    samples = {(way, part): [] for way in WAYS for part in ('hold', 'stream')}
+    samples = {(way, part, clock): [] for way in WAYS for part in PARTS for clock in CLOCKS}
     runs = []
     try:
         print(f'work directory {work}, ROS_DOMAIN_ID {env["ROS_DOMAIN_ID"]}', flush=True)
@@ -242,15 +251,18 @@ def main(argv=None) -> int:
             for way in WAYS:
                 run = run_once(way, f'{way}_{round_index}', cfg['stream_s'], client, procs,
                                work)
-                for part in ('hold', 'stream'):
-                    samples[(way, part)].extend(run[part].tolist())
+                for key in samples:
+                    if key[0] == way:
+                        samples[key].extend(run[key[1:]].tolist())
+                p99 = {f'{part}_{clock}_p99_us': float(np.percentile(run[(part, clock)], 99))
+                       for part in PARTS for clock in CLOCKS}
                 runs.append({'way': way, 'round': round_index, 'goals': run['goals'],
-                             'answered': run['answered'], 'refused': run['refused'],
-                             'hold_p99_us': float(np.percentile(run['hold'], 99)),
-                             'stream_p99_us': float(np.percentile(run['stream'], 99))})
-                print(f'  round {round_index} {way:>6}: {run["goals"]} goals, p99 '
-                      f'{runs[-1]["stream_p99_us"]:.0f} µs streaming, '
-                      f'{runs[-1]["hold_p99_us"]:.0f} µs holding', flush=True)
+                             'answered': run['answered'], 'refused': run['refused'], **p99})
+                print(f'  round {round_index} {way:>6}: {run["goals"]} goals, p99 wall '
+                      f'{p99["stream_wall_p99_us"]:.0f} µs streaming, '
+                      f'{p99["hold_wall_p99_us"]:.0f} µs holding; p99 CPU '
+                      f'{p99["stream_cpu_p99_us"]:.0f} / {p99["hold_cpu_p99_us"]:.0f} µs',
+                      flush=True)
     finally:
         client.close()
         procs.close(timeout_s=5.0)
@@ -258,21 +270,28 @@ def main(argv=None) -> int:
             shutil.rmtree(work, ignore_errors=True)
 
     figures = {}
-    for way in WAYS:
-        for part in ('stream', 'hold'):
-            figures[f'processing_us.{way}.{part}'] = figure(
-                samples[(way, part)], 'us', role='comparison', way=way, part=part)
-    p99 = {key: figures[f'processing_us.{key[0]}.{key[1]}']['p99'] for key in samples}
-    ratio = p99[('action', 'stream')] / p99[('topic', 'stream')]
-    figures['ratio.action_over_topic.p99'] = figure(
-        [ratio], 'x', RATIO_TARGET, 'median',
-        how='p99 per state, stream on the action / the same stream on the topic')
-    figures['ratio.action_stream_over_hold.p99'] = figure(
-        [p99[('action', 'stream')] / p99[('action', 'hold')]], 'x', role='comparison',
+    for (way, part, clock), values in samples.items():
+        figures[f'processing_us.{clock}.{way}.{part}'] = figure(
+            values, 'us', role='comparison', way=way, part=part, clock=clock)
+
+    def stat(way, part, clock, name='p99'):
+        return figures[f'processing_us.{clock}.{way}.{part}'][name]
+
+    figures['ratio.action_over_topic.wall.p99'] = figure(
+        [stat('action', 'stream', 'wall') / stat('topic', 'stream', 'wall')], 'x',
+        RATIO_TARGET, 'median',
+        how='wall p99 per state, stream on the action / the same stream on the topic')
+    figures['ratio.action_over_topic.cpu.p99'] = figure(
+        [stat('action', 'stream', 'cpu') / stat('topic', 'stream', 'cpu')], 'x',
+        role='comparison', how='the same with the callback thread\'s CPU time')
+    for clock in CLOCKS:
+        figures[f'ratio.action_over_topic.{clock}.p50'] = figure(
+            [stat('action', 'stream', clock, 'median')
+             / stat('topic', 'stream', clock, 'median')], 'x', role='comparison')
+    figures['ratio.action_stream_over_hold.wall.p99'] = figure(
+        [stat('action', 'stream', 'wall') / stat('action', 'hold', 'wall')], 'x',
+        role='comparison',
         how='as test_follow_joint_trajectory_process prints: the stream (action) / the hold')
-    figures['ratio.action_over_topic.p50'] = figure(
-        [figures['processing_us.action.stream']['median']
-         / figures['processing_us.topic.stream']['median']], 'x', role='comparison')
     result = run_result('action_stream', quick=args.quick, config=cfg,
                         machine=machine_info(), load_before=load_before, started=started,
                         checks={'runs': runs}, figures=figures)

@@ -35,7 +35,11 @@ EXTRA_MARKS = {
     'slow': 'takes 5 s or more alone on a 2-core machine (left out of the quick subset)',
     'timed': 'asserts a wall-clock bound: scripts/test runs it in its serial phase, never '
              'beside another test',
+    'parallel': 'a process test whose checks do not depend on the machine\'s load (lockstep '
+                'runs, refusals, packaging): scripts/test runs it on two workers with the unit '
+                'tests',
 }
+
 
 
 def pytest_addoption(parser):

@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-pytestmark = [pytest.mark.dds, pytest.mark.slow]
+pytestmark = [pytest.mark.dds, pytest.mark.slow, pytest.mark.parallel]  # no timing asserted
 
 ROOT = Path(__file__).resolve().parents[1]
 FIGURE_KEYS = {'unit', 'median', 'p10', 'p90', 'p99', 'mean', 'min', 'max', 'n', 'target',

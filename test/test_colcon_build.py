@@ -19,7 +19,7 @@ from support.package import PACKAGE, copy_package
 
 from anat_control.tools.processes import stop
 
-pytestmark = [pytest.mark.colcon, pytest.mark.slow]
+pytestmark = [pytest.mark.colcon, pytest.mark.slow, pytest.mark.parallel]
 
 EXECUTABLES = ('plant', 'controller', 'recorder', 'bringup', 'analyze')
 STATES = 200  # 2 s of plant time at 100 Hz

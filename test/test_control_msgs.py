@@ -154,6 +154,7 @@ def test_installed_type_descriptions_have_the_jazzy_hashes(jazzy_hashes):
 
 
 @pytest.mark.dds
+@pytest.mark.parallel
 def test_a_publisher_announces_the_jazzy_hash(jazzy_hashes):
     """The hash the built C type support gives DDS (what a ROS install's node compares)."""
     from control_msgs.msg import JointTrajectoryControllerState

@@ -19,7 +19,7 @@ from anat_control.configuration import arm_file, controller_reference, offline_r
 from anat_control.configuration.files import check_parameter_file
 from anat_control.sim.simulate import simulate
 
-pytestmark = pytest.mark.dds
+pytestmark = [pytest.mark.dds, pytest.mark.parallel]  # lockstep runs only
 
 DURATION_S = 6.0
 SETTLE_S = 5.0

@@ -299,6 +299,7 @@ def test_follow_joint_trajectory_as_moveit_uses_it(nodes, client, arm):
     assert controller.stop() == 0, controller.tail()
 
 
+@pytest.mark.parallel
 def test_the_recorder_records_controller_state_and_the_bag_reads_it(nodes):
     """A lockstep run recorded with ~/controller_state: the bag holds the control_msgs type
     (schema and hash of the installed definitions), read_bag decodes it column-wise, and its
@@ -381,7 +382,11 @@ def run_stream(nodes, client, tmp_path, stream_s: float):
         handles.append(client.send_goal(goal, watch))
     results = [client.result(handle, watch) for handle in handles]
     assert controller.stop() == 0, controller.tail()
-    processing = np.array(json.loads(profile.read_text())['processing_us'])
+    data = json.loads(profile.read_text())
+    processing, cpu = np.array(data['processing_us']), np.array(data['processing_cpu_us'])
+    # the callback's thread CPU time is within its wall time, sample by sample (1 µs: the
+    # two clocks are read one after the other)
+    assert cpu.shape == processing.shape and np.all((cpu >= 0) & (cpu <= processing + 1.0))
     return handles, results, processing, held_states, first_stamp
 
 
@@ -407,9 +412,9 @@ def test_a_stream_of_preempting_goals_is_followed_without_a_jump(nodes, client, 
     print(f'processing per state: p50 {np.median(processing[:held_states]):.0f} µs holding, '
           f'{np.median(processing[held_states:]):.0f} µs with a goal; p99 {hold_p99:.0f} / '
           f'{stream_p99:.0f} µs ({stream_p99 / hold_p99:.2f}x)')
-    # The action's cost per state is a speed figure, printed above and recorded in
-    # docs/ros.md (1.16x when measured there; 2.2x in a run at load 1.5 on 2026-12-22): a
-    # bound in a test on a shared machine would measure the machine, not the action.
+    # The action's cost per state is a speed figure, printed above; bench_action_stream
+    # measures it against the same stream on the topic (docs/ros.md): a bound in a test on
+    # a shared machine would measure the machine, not the action.
     assert np.all(np.isfinite(processing)) and processing.size > held_states
 
 

@@ -236,6 +236,7 @@ def test_the_controller_commands_only_while_active_and_diagnostics_say_so(nodes,
     assert controller.stop() == 0, controller.tail()
 
 
+@pytest.mark.parallel
 def test_the_lifecycle_client_says_when_there_is_no_node(nodes):
     done = subprocess.run([sys.executable, '-m', 'anat_control.lifecycle', 'get',
                            '--node', '/no_such_node', '--timeout', '1'], env=nodes.env,

@@ -71,6 +71,7 @@ def check_recorded_everything(contents, expected: int, topics=ALL_TOPICS) -> Non
     assert found == wanted, f'bag counts {contents.counts}, expected {wanted}'
 
 
+@pytest.mark.parallel
 def test_lockstep_bringup_reproduces_the_offline_simulation(nodes, tmp_path):
     out = tmp_path / 'run'
     bringup(nodes, out, '--lockstep', '--duration', '10')
@@ -253,6 +254,7 @@ def run_lockstep(nodes: Nodes, tag: str, *plant_params: str, duration_s: float =
     return read_bag(bag)
 
 
+@pytest.mark.parallel
 def test_joint_order_and_extra_joints_do_not_change_the_trajectory(nodes):
     normal = run_lockstep(nodes, 'normal')
     mixed = run_lockstep(nodes, 'mixed', 'publish_order:=[joint3,gripper,joint1,joint2]')
@@ -277,6 +279,7 @@ def test_joint_order_and_extra_joints_do_not_change_the_trajectory(nodes):
     assert command_difference <= EXACT
 
 
+@pytest.mark.parallel
 def test_lockstep_recording_survives_a_stalled_recorder(nodes):
     # A recorder that stops for 0.3 s (SIGSTOP: a disk stall, a GC pause, CPU contention)
     # while the lockstep loop runs must still get every message: nothing forces the loop to
@@ -298,6 +301,7 @@ def test_lockstep_recording_survives_a_stalled_recorder(nodes):
                       '/anat_controller/trajectory_status': 0}, contents.counts
 
 
+@pytest.mark.parallel
 def test_lockstep_controller_stall_keeps_states_and_answers_paired(nodes):
     # The controller stops for 0.8 s (> command_timeout_s 0.5) in the middle of a lockstep
     # run. The plant waits (lockstep never advances without an answer) and re-sends the
@@ -603,6 +607,7 @@ def test_plant_refuses_malformed_commands_and_stays_finite(nodes):
     assert plant.stop() == 0, plant.tail()
 
 
+@pytest.mark.parallel
 def test_controller_refuses_bad_states_and_answers_good_ones(nodes, tmp_path):
     # Valid states: the offline run's samples 0..39, stamped from 2 s on, in varying joint
     # orders, one with a NaN on an extra (uncontrolled) joint. The bad states between them
@@ -665,6 +670,7 @@ def test_controller_refuses_bad_states_and_answers_good_ones(nodes, tmp_path):
     assert answered_stamps == [valid(k)['stamp'] for k in range(40)]
 
 
+@pytest.mark.parallel
 @pytest.mark.parametrize(('module', 'param', 'name'), [
     ('controller', 'lambda1:=[-1.0,5.0,5.0]', 'lambda1'),
     ('controller', 'alpha:=0.7', 'alpha'),
@@ -692,6 +698,7 @@ TYPO_FILE = ('/**:\n  ros__parameters:\n    use_sim_time: false\n'
              '/plant:\n  ros__parameters:\n    rate_hzz: 100.0\n')
 
 
+@pytest.mark.parallel
 @pytest.mark.parametrize(('module', 'typo', 'meant'), [
     ('controller', 'lamda2', 'lambda2'), ('plant', 'rate_hzz', 'rate_hz')])
 def test_a_misspelt_parameter_is_named_with_its_close_match(nodes, tmp_path, module, typo,
@@ -711,6 +718,7 @@ def test_a_misspelt_parameter_is_named_with_its_close_match(nodes, tmp_path, mod
     assert 'Traceback' not in strict.text()
 
 
+@pytest.mark.parallel
 def test_runtime_parameter_changes_are_validated(nodes):
     controller = nodes.node('controller', 'controller')
     # lockstep is read only (state_timeout_s, which was too, may change at run time now)
@@ -756,6 +764,7 @@ def offline_rows(trace, stamps_ns):
     return rows, keep
 
 
+@pytest.mark.parallel
 def test_robust_scenario_on_the_plant_node_applies_the_robust_perturbations(nodes):
     # config/anat.yaml leaves the preset-driven values out, so `scenario:=robust` brings the
     # robust payload, friction, noise and jitter: the lockstep run is the offline robust run.
@@ -774,6 +783,7 @@ def test_robust_scenario_on_the_plant_node_applies_the_robust_perturbations(node
     assert np.max(np.abs(robust.q[:250] - paper.q[:250])) > 1e-4
 
 
+@pytest.mark.parallel
 def test_plant_node_runs_a_users_two_joint_urdf_and_publishes_the_applied_torque(nodes,
                                                                                   tmp_path):
     # A user's own arm: a 2-DOF URDF, its joints renamed, a parameter file of its own. The
@@ -812,6 +822,7 @@ def test_plant_node_runs_a_users_two_joint_urdf_and_publishes_the_applied_torque
     assert np.all(effort[0] == 0.0)  # no torque acted before the first state
 
 
+@pytest.mark.parallel
 @pytest.mark.parametrize('arm', list(SHIPPED_MODELS))
 def test_lockstep_bringup_on_a_real_arm_reproduces_the_offline_run(nodes, tmp_path, arm):
     # The arm's one parameter file, no overrides: the ROS run and the offline run built from

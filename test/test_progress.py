@@ -24,7 +24,7 @@ import pytest
 
 from anat_control.tuning.robustness import BUDGETS, LAB_LAWS, MAPS
 
-pytestmark = [pytest.mark.unit, pytest.mark.timed]  # the bar within 5 s of the start
+pytestmark = pytest.mark.unit
 
 FIRST_BAR_S = 5.0  # the bound, from the start of the process
 MOVED_S = 120.0    # the bar must count runs done well within the run (~30-60 s here)
@@ -55,6 +55,7 @@ def _stop(proc: subprocess.Popen) -> None:
 
 
 @pytest.mark.slow
+@pytest.mark.timed  # the bar within 5 s of the start
 def test_robustness_full_shows_runs_done_elapsed_and_estimate_at_once(tmp_path):
     master, slave = pty.openpty()
     fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack('HHHH', 24, 80, 0, 0))

@@ -90,6 +90,7 @@ def test_a_keep_last_1_subscription_takes_only_the_newest_waiting_command():
         rclpy.shutdown()
 
 
+@pytest.mark.parallel
 def test_bad_descriptions_are_refused_by_name():
     with pytest.raises(ValueError, match='reliability'):
         QosDescription('sometimes', depth=1)

@@ -136,6 +136,7 @@ def test_sigkill_loses_at_most_about_one_second(ros_env, tmp_path):
         '/joint_states']
 
 
+@pytest.mark.parallel
 def test_refuses_to_overwrite_a_non_empty_directory(ros_env, tmp_path):
     output = tmp_path / 'bag'
     output.mkdir()

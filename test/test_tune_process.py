@@ -16,7 +16,7 @@ from anat_control.configuration import check_parameter_file, controller_referenc
 from anat_control.sim.simulate import simulate
 from anat_control.tools import tune
 
-pytestmark = pytest.mark.dds
+pytestmark = [pytest.mark.dds, pytest.mark.parallel]  # lockstep runs only
 
 DURATION_S = 7.0
 SETTLE_S = 5.0

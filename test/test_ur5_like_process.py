@@ -24,7 +24,7 @@ from anat_control.reference.trajectory import TrajectoryGoal, waypoints_referenc
 from anat_control.sim.simulate import simulate
 from anat_control.tuning.matrix import DEFAULT_OPTIONS
 
-pytestmark = pytest.mark.dds
+pytestmark = [pytest.mark.dds, pytest.mark.parallel]  # lockstep runs only
 
 RATE_HZ = 100.0
 HOLD_S = 5.0

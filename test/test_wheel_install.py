@@ -23,7 +23,7 @@ import sysconfig
 import pytest
 from support.package import copy_package
 
-pytestmark = [pytest.mark.colcon, pytest.mark.slow]
+pytestmark = [pytest.mark.colcon, pytest.mark.slow, pytest.mark.parallel]
 
 
 def _run(command: list[str], cwd: Path, env: dict | None = None,

@@ -232,8 +232,8 @@ CONTROLLER_PARAMETERS = (
           high=1000.0),
     Param('state_qos', 'str', 'best_effort', 'joint_states subscription: best_effort '
           '(matches any publisher) or reliable', choices=('best_effort', 'reliable')),
-    Param('profile_output', 'str', '', 'write per-state processing times (JSON) to this '
-          'file at exit; empty = do not'),
+    Param('profile_output', 'str', '', 'write per-state processing times (JSON: wall '
+          'and thread CPU time, µs) to this file at exit; empty = do not'),
     Param('strict_parameters', 'bool', False, _STRICT_TEXT),
 )
 

@@ -110,21 +110,29 @@ STATUS_LEVEL = {Outcome.ACCEPTED: DiagnosticStatus.OK, Outcome.SUCCEEDED: Diagno
 
 class ProcessingProfile:
     """Processing times (ns) of the states answered, in a fixed array (``capacity`` 0 = off):
-    the first ``capacity`` are kept, nothing is allocated while running."""
+    the first ``capacity`` are kept, nothing is allocated while running. Each sample is the
+    wall time, state in -> command published, and the thread's CPU time over the same span:
+    on a shared machine the first also counts the time the thread waited for a core, the
+    second only the callback's own work."""
 
     def __init__(self, capacity: int):
         # written through now (np.empty or np.zeros would leave the pages to be mapped as the
         # samples come, and the resident memory would grow with them all the same)
-        self._samples = np.full(capacity, -1, dtype=np.int64)
+        self._samples = np.full((capacity, 2), -1, dtype=np.int64)
         self.count = 0
 
-    def add(self, elapsed_ns: int) -> None:
-        if self.count < self._samples.size:
-            self._samples[self.count] = elapsed_ns
+    def add(self, elapsed_ns: int, cpu_ns: int) -> None:
+        if self.count < self._samples.shape[0]:
+            self._samples[self.count] = elapsed_ns, cpu_ns
             self.count += 1
 
     def microseconds(self) -> np.ndarray:
-        return self._samples[:self.count] / 1e3
+        """Wall times (µs) of the samples kept."""
+        return self._samples[:self.count, 0] / 1e3
+
+    def cpu_microseconds(self) -> np.ndarray:
+        """The thread's CPU times (µs) over the same spans."""
+        return self._samples[:self.count, 1] / 1e3
 
 
 def goal_from_message(msg: JointTrajectory) -> TrajectoryGoal:
@@ -409,7 +417,7 @@ class ControllerNode(LifecycleNode):
     def _on_state(self, msg: JointState):
         if not self._commanding:
             return  # inactive: no command, whatever comes
-        started = time.perf_counter_ns()
+        started = time.perf_counter_ns(), time.thread_time_ns()
         core = self.core
         if core.lockstep:  # every state, in order: the plant waits for each answer
             messages = (msg,)
@@ -442,7 +450,7 @@ class ControllerNode(LifecycleNode):
         self.get_logger().warning(f'state refused ({self.core.refused} so far): '
                                   f'{refusal.message}', throttle_duration_sec=1.0)
 
-    def _answer(self, msg: JointState, answer: Command, started: int):
+    def _answer(self, msg: JointState, answer: Command, started: tuple[int, int]):
         if answer.start is not None:  # said before the first command of the (re)start
             text = answer.start.describe()
             if answer.start.cause.startswith('restart after: state timeout') or \
@@ -454,7 +462,8 @@ class ControllerNode(LifecycleNode):
         if answer.repeat:  # a re-sent state: the same answer, nothing else
             return
         self._report_supervisor()
-        self._profile.add(time.perf_counter_ns() - started)
+        self._profile.add(time.perf_counter_ns() - started[0],
+                          time.thread_time_ns() - started[1])
         self._publish_answer(msg.header.stamp, answer)
         self.publish_statuses()
 
@@ -606,10 +615,11 @@ class ControllerNode(LifecycleNode):
         self.get_logger().info(f'answered {core.answered} states, refused {core.refused}'
                                + (f' ({reasons})' if reasons else ''))
         if self.profile_output:
-            samples = self._profile.microseconds()
             with open(self.profile_output, 'w') as handle:
                 json.dump({'answered': core.answered, 'refused': core.refused,
-                           'processing_us': samples.tolist()}, handle)
+                           'processing_us': self._profile.microseconds().tolist(),
+                           'processing_cpu_us': self._profile.cpu_microseconds().tolist()},
+                          handle)
 
 
 def main(args=None):
