@@ -1,4 +1,7 @@
-"""The built wheel, installed with pip alone (no colcon, no ament index), runs from anywhere.
+"""The built wheel, installed with pip alone (no colcon, no ament index), runs from anywhere:
+``simulate --arm ur5e``, ``tune --arm ur5e --budget small`` and ``robustness --budget small``
+(issue 15), the last two on their default local Dask cluster, whose workers import the
+package from the wheel too.
 
 A plain ``pip install`` user and every Dask worker host of docs/lab.md get only the wheel:
 the arm parameter files, the default configuration and the arm models must come with the
@@ -36,7 +39,7 @@ def _run(command: list[str], cwd: Path, env: dict | None = None,
     return result
 
 
-def test_wheel_alone_runs_simulate_on_a_shipped_arm(tmp_path):
+def test_wheel_alone_runs_simulate_tune_and_robustness_from_anywhere(tmp_path):
     source = tmp_path / 'src'
     copy_package(source)  # the sources colcon builds, without build/ or caches
     wheels = tmp_path / 'wheels'
@@ -74,3 +77,17 @@ def test_wheel_alone_runs_simulate_on_a_shipped_arm(tmp_path):
     metrics = json.loads((out / 'metrics.json').read_text())
     assert 'ntsosm' in json.dumps(metrics)
     assert sorted(out.glob('*.png')), 'simulate wrote no figure'
+
+    # The lab's tools with their defaults (a local Dask cluster: its worker processes start
+    # from this venv's python, so they too find the arm files in the wheel).
+    tuned = elsewhere / 'tuned'
+    _run([str(venv / 'bin' / 'tune'), '--arm', 'ur5e', '--budget', 'small', '--workers', '2',
+          '--out', str(tuned)], cwd=elsewhere, env=env, timeout=600)
+    params = (tuned / 'params.yaml').read_text()
+    assert 'anat_controller' in params and 'ros__parameters' in params, params[:500]
+    maps = elsewhere / 'maps'
+    _run([str(venv / 'bin' / 'robustness'), '--budget', 'small', '--workers', '2',
+          '--out', str(maps)], cwd=elsewhere, env=env, timeout=600)
+    result = json.loads((maps / 'robustness_anat3.json').read_text())
+    assert result, 'robustness wrote an empty result'
+    assert sorted(maps.glob('*.png')), 'robustness wrote no figure'
