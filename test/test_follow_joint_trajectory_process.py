@@ -172,7 +172,8 @@ def after(client, stamp_ns):
                f'states up to {stamp_ns} ns')
 
 
-@pytest.mark.parametrize('arm', ['anat3', 'ur5e'])
+# the UR5e's case runs in lockstep: it may run beside another test
+@pytest.mark.parametrize('arm', ['anat3', pytest.param('ur5e', marks=pytest.mark.parallel)])
 def test_follow_joint_trajectory_as_moveit_uses_it(nodes, client, arm):
     controller, plant, joints = start(nodes, client, arm)
     watch = [controller, plant]
