@@ -608,13 +608,15 @@ def bench_lockstep(cfg: dict, procs: Processes, work: Path) -> tuple[dict, dict]
     runs = []
     try:
         for round_index in range(cfg['lockstep_rounds']):
-            # bringup: recorder, controller, plant (start_subscribers 2), then analyze.
+            # bringup: recorder, controller, plant (start_subscribers 2), then analyze
+            # (metrics only: the figures are not part of the stepping measured).
             # Timed from the bag: the recorder stamps each state with its receive time.
             out = work / f'bringup_{round_index}'
             watcher.arm(gate=False)
             bringup = procs.start(f'bringup_{round_index}',
                                   [sys.executable, '-m', 'anat_control.bringup', '--lockstep',
-                                   '--duration', str(duration), '--out', str(out)])
+                                   '--duration', str(duration), '--out', str(out),
+                                   '--no-figures'])
             total = _watch(watcher, bringup, timeout_s=duration + 120)
             if bringup.returncode != 0:
                 raise RuntimeError(f'bringup exited with {bringup.returncode} '

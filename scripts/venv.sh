@@ -15,7 +15,9 @@ _anat_venv="$_anat_root/.venv"
     "$_anat_venv/bin/python" -m pip install -q --disable-pip-version-check \
       -r "$_anat_root/requirements/ros-jazzy-pypi.txt" -r "$_anat_root/requirements/dev.txt" \
       -r "$_anat_root/requirements/ros-jazzy-build.txt"
-    "$_anat_venv/bin/python" -m pip install -q --disable-pip-version-check -e "$_anat_root"
+    # the build tools are the venv's (requirements/dev.txt): no isolated build environment
+    "$_anat_venv/bin/python" -m pip install -q --disable-pip-version-check --no-build-isolation \
+      -e "$_anat_root"
     echo "$want" > "$stamp"
   fi
   # control_msgs has no wheel: build it from interfaces/control_msgs into the venv, again only

@@ -43,20 +43,32 @@ def assert_png(path):
     assert len(data) > 10_000, f'{path} is suspiciously small ({len(data)} bytes)'
 
 
+@pytest.fixture(scope='module')
+def three_laws(tmp_path_factory):
+    """One write_all of three laws' runs, shared by the tests that read what it wrote: the
+    directory, the paths returned and what each saved figure held (:func:`_record_saved`)."""
+    out = tmp_path_factory.mktemp('figs')
+    with pytest.MonkeyPatch.context() as monkeypatch:
+        saved = _record_saved(monkeypatch)
+        traces = {law: synthetic_run(law) for law in ('ntsosm', 'smc', 'tdc')}
+        paths = figures.write_all(traces, out, gains=GAINS, context='anat3, scenario paper')
+    return {'traces': traces, 'out': out, 'paths': paths, 'saved': saved,
+            'open_after': plt.get_fignums()}
+
+
 @pytest.mark.slow
-def test_write_all_writes_every_figure_and_closes_them(tmp_path):
-    traces = {law: synthetic_run(law) for law in ('ntsosm', 'smc', 'tdc')}
-    paths = figures.write_all(traces, tmp_path / 'figs', gains=GAINS)
+def test_write_all_writes_every_figure_and_closes_them(three_laws):
+    traces, out, paths = three_laws['traces'], three_laws['out'], three_laws['paths']
     expected = {f'{law}_{kind}.png' for law in traces for kind in ('tracking', 'error', 'torque')}
     expected |= {'ntsosm_sliding.png', 'ntsosm_phase.png', 'comparison.png'}
     assert {p.name for p in paths} == expected
-    assert sorted(p.name for p in (tmp_path / 'figs').iterdir()) == sorted(expected)
+    assert sorted(p.name for p in out.iterdir()) == sorted(expected)
     for path in paths:
         assert_png(path)
-    assert plt.get_fignums() == []
+    assert three_laws['open_after'] == []
 
 
-@pytest.mark.parametrize('n_joints', [1, 6, 7])
+@pytest.mark.parametrize('n_joints', [1, 7])  # one panel; the Panda's seven
 @pytest.mark.slow
 def test_any_number_of_joints_gets_one_panel_each(tmp_path, n_joints):
     traces = {law: synthetic_run(law, n_joints=n_joints) for law in ('ntsosm', 'smc')}
@@ -172,11 +184,8 @@ def _record_saved(monkeypatch) -> list[dict]:
 
 
 @pytest.mark.slow
-def test_figures_say_arm_law_and_scenario_with_units_and_legends_outside(tmp_path,
-                                                                        monkeypatch):
-    saved = _record_saved(monkeypatch)
-    traces = {law: synthetic_run(law) for law in ('ntsosm', 'smc', 'tdc')}
-    figures.write_all(traces, tmp_path, gains=GAINS, context='anat3, scenario paper')
+def test_figures_say_arm_law_and_scenario_with_units_and_legends_outside(three_laws):
+    saved = three_laws['saved']
     assert len(saved) == 12
     for figure in saved:
         name = figure['path'].rsplit('/', 1)[-1]

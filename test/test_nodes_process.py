@@ -74,7 +74,7 @@ def check_recorded_everything(contents, expected: int, topics=ALL_TOPICS) -> Non
 @pytest.mark.parallel
 def test_lockstep_bringup_reproduces_the_offline_simulation(nodes, tmp_path):
     out = tmp_path / 'run'
-    bringup(nodes, out, '--lockstep', '--duration', '10')
+    bringup(nodes, out, '--lockstep', '--duration', '10', '--no-figures')
     contents = read_bag(out / 'bag')
     offline = simulate(get_scenario('paper', duration=10.0))
     samples = round(10.0 * RATE_HZ)  # states 0 .. 999; the plant stops on reaching t = 10 s
@@ -98,6 +98,7 @@ def test_lockstep_bringup_reproduces_the_offline_simulation(nodes, tmp_path):
     assert set(contents['/clock']['clock_ns']) <= set(np.arange(samples) * PERIOD_NS)
 
     written = json.loads((out / 'analysis' / 'metrics.json').read_text())
+    assert not sorted((out / 'analysis').glob('*.png'))  # --no-figures: the metrics only
     cut = _first_samples(offline, samples)
     expected = metrics.compute(cut, settle_time=5.0, switching_gain=[2.0, 2.0, 2.0])
     missing = set(expected) - set(written['ntsosm'])
@@ -553,7 +554,7 @@ def test_sigkilled_recorder_leaves_an_analysable_bag(nodes, tmp_path):
     # (analyze then refuses the bag: "trace too short for metrics").
     analyze = nodes.start('analyze', [sys.executable, '-m', 'anat_control.analyze', str(bag),
                                       '--out', str(tmp_path / 'analysis'),
-                                      '--settle-time', '1.0'])
+                                      '--settle-time', '1.0', '--no-figures'])
     assert analyze.wait_exit(120.0) == 0, analyze.tail()
     report = analyze.text()
     assert f'/joint_states {states.count}' in report, report
@@ -828,7 +829,7 @@ def test_lockstep_bringup_on_a_real_arm_reproduces_the_offline_run(nodes, tmp_pa
     # The arm's one parameter file, no overrides: the ROS run and the offline run built from
     # that file through the same conversions agree to 1e-9 on every sample.
     out = tmp_path / 'run'
-    bringup(nodes, out, '--arm', arm, '--lockstep', '--duration', '5')
+    bringup(nodes, out, '--arm', arm, '--lockstep', '--duration', '5', '--no-figures')
     scenario, settings = offline_run(arm_file(arm), duration=5.0)
     offline = simulate(scenario, settings)
     contents = read_bag(out / 'bag')

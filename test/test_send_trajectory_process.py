@@ -184,7 +184,7 @@ def test_goals_over_dds_succeed_or_are_refused_with_the_reason(ros_env, tmp_path
 def test_analyze_reports_a_gain_changed_at_run_time_from_the_bag(ros_env, tmp_path):
     out = tmp_path / 'run'
     bringup = start([sys.executable, '-m', 'anat_control.bringup', '--duration', '6',
-                     '--out', str(out)], ros_env, tmp_path / 'bringup.log')
+                     '--no-figures', '--out', str(out)], ros_env, tmp_path / 'bringup.log')
     script = tmp_path / 'gain_changer.py'
     script.write_text(PARAM_SCRIPT)
     changer = subprocess.Popen([sys.executable, str(script), 'lambda1', '6.5'],

@@ -8,16 +8,20 @@ from .trace import Trace
 
 
 def report(traces: dict[str, Trace], out: Path, settle_time: float = 5.0,
-           extra: dict | None = None) -> dict:
-    """Metrics table on stdout, ``out/metrics.json`` and the figures; returns the metrics."""
-    from . import figures  # matplotlib only when figures are wanted
-
+           extra: dict | None = None, figures: bool = True) -> dict:
+    """Metrics table on stdout, ``out/metrics.json`` and (unless ``figures`` is false) the
+    figures; returns the metrics."""
     out.mkdir(parents=True, exist_ok=True)
     results = {law: metrics.compute(trace, settle_time=settle_time,
                                     switching_gain=_switching_gain(trace))
                for law, trace in traces.items()}
     print(metrics.format_table(results))
     metrics.write_json(out / 'metrics.json', results, extra=extra)
+    if not figures:
+        print(f'wrote {out / "metrics.json"} (no figures: --no-figures)')
+        return results
+    from . import figures as plots  # matplotlib only when figures are wanted
+
     ntsosm = traces.get('ntsosm')
     gains = None
     if ntsosm is not None:
@@ -28,7 +32,7 @@ def report(traces: dict[str, Trace], out: Path, settle_time: float = 5.0,
     context = ', '.join(part for part in (
         extra.get('arm'), extra.get('scenario') and f'scenario {extra["scenario"]}',
         extra.get('run')) if part)
-    paths = figures.write_all(traces, out, gains=gains, context=context)
+    paths = plots.write_all(traces, out, gains=gains, context=context)
     print(f'wrote {out / "metrics.json"} and {len(paths)} figures in {out}')
     return results
 

@@ -229,6 +229,9 @@ def main(argv=None) -> int:
     parser.add_argument('--title',
                         help="what the figures' titles call the run (the arm, the scenario); "
                              'default: ROS 2 bag <name>')
+    parser.add_argument('--no-figures', action='store_true',
+                        help='the metrics only (the figures take most of the time: several '
+                             'seconds for a long run or many joints)')
     args = parser.parse_args(argv)
     try:
         contents = read_bag(args.bag)
@@ -241,7 +244,8 @@ def main(argv=None) -> int:
         trace = trace_from_bag(contents, law=law, settings=trace_settings)
         report({law: trace}, args.out, settle_time=args.settle_time,
                extra={'message_counts': contents.counts, **extra,
-                      'run': args.title or f'ROS 2 bag {args.bag.resolve().name}'})
+                      'run': args.title or f'ROS 2 bag {args.bag.resolve().name}'},
+               figures=not args.no_figures)
     except (OSError, BagFormatError, AnalysisError, ValueError) as error:
         parser.error(str(error))
     return 0

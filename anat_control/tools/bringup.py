@@ -193,7 +193,8 @@ class Bringup:
                         self.args.law, '--config', str(self.args.config),
                         '--settle-time', f'{settle:g}', '--title',
                         f'{self.args.arm}, scenario {self.args.scenario}, ROS 2 '
-                        f'{"lockstep" if self.args.lockstep else "real time"}'])
+                        f'{"lockstep" if self.args.lockstep else "real time"}']
+                       + (['--no-figures'] if self.args.no_figures else []))
 
 
 class GraphWatcher:
@@ -320,6 +321,8 @@ def main(argv=None) -> int:
                         help='run directory: bag, logs, analysis (default: out/run-<UTC time>)')
     parser.add_argument('--config', type=Path, default=None,
                         help='parameter file (default: config/arms/<arm>.yaml of the package)')
+    parser.add_argument('--no-figures', action='store_true',
+                        help='analyse the bag into metrics only, without the figures')
     args = parser.parse_args(argv)
     args.out = args.out or Path('out') / f'run-{stamp}'
     args.arm_given = args.arm is not None
