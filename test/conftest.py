@@ -80,6 +80,11 @@ def pytest_collection_modifyitems(config, items):
         kinds = sorted({mark.name for mark in item.iter_markers() if mark.name in KINDS})
         if len(kinds) != 1:
             wrong[item.nodeid] = kinds
+    if hasattr(config, 'workerinput'):  # a pytest-xdist worker (they all collect alike)
+        # On workers, the process tests first (the longest: builds, lockstep bringups, the
+        # wheel's tune run), the many short unit tests after them to fill in: in file order
+        # the wheel test came last and one worker waited for it alone for two minutes.
+        items.sort(key=lambda item: 0 if item.get_closest_marker('parallel') else 1)
     if wrong:
         listed = '\n'.join(f'  {nodeid}: {kinds or "no kind"}'
                            for nodeid, kinds in sorted(wrong.items())[:20])

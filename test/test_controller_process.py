@@ -377,6 +377,7 @@ def test_the_latched_settings_hold_what_is_in_effect_and_follow_parameter_change
 
 
 # --- the message conversion (no processes) -------------------------------------------------------
+@pytest.mark.parallel
 def test_a_joint_trajectory_message_becomes_the_cores_goal():
     from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 

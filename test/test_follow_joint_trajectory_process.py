@@ -172,8 +172,9 @@ def after(client, stamp_ns):
                f'states up to {stamp_ns} ns')
 
 
-# the UR5e's case runs in lockstep: it may run beside another test
-@pytest.mark.parametrize('arm', ['anat3', pytest.param('ur5e', marks=pytest.mark.parallel)])
+# not parallel, not even the UR5e's case (lockstep): beside the unit tests its action
+# client's goal response took over 15 s (clean-clone run of 2026-12-22)
+@pytest.mark.parametrize('arm', ['anat3', 'ur5e'])
 def test_follow_joint_trajectory_as_moveit_uses_it(nodes, client, arm):
     controller, plant, joints = start(nodes, client, arm)
     watch = [controller, plant]

@@ -391,6 +391,7 @@ def test_best_effort_driver_is_controlled(nodes):
     assert refused_only_superseded(controller), controller.tail()
 
 
+@pytest.mark.parallel
 def test_bringup_stops_everything_and_names_the_node_that_died(nodes, tmp_path):
     out = tmp_path / 'run'
     proc = nodes.start('bringup', [sys.executable, '-m', 'anat_control.bringup',
@@ -593,6 +594,7 @@ rclpy.try_shutdown()
 '''
 
 
+@pytest.mark.parallel
 def test_plant_refuses_malformed_commands_and_stays_finite(nodes):
     plant = nodes.node('plant', 'plant', 'start_on_first_command:=false')
     probe = nodes.probe('probe', '/joint_states:JointState')

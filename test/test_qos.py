@@ -43,6 +43,7 @@ def profile(description: QosDescription) -> QoSProfile:
     return QoSProfile(**kwargs)
 
 
+@pytest.mark.parallel
 def test_the_command_qos_matches_plant_recorder_and_a_ros2_control_subscriber():
     assert COMMAND_QOS == {'publisher': COMMAND_PUBLISHER_QOS,
                            'subscription': COMMAND_SUBSCRIPTION_QOS}

@@ -74,6 +74,7 @@ def check_content(states, count):
     assert np.all(np.diff(states.log_time_ns) >= 0)
 
 
+@pytest.mark.parallel
 def test_records_every_message_and_closes_cleanly_on_sigint(ros_env, tmp_path):
     output = tmp_path / 'bag'
     count = 300
