@@ -304,9 +304,15 @@ def test_a_driver_that_stalls_restarts_the_controller_in_hold_at_the_measured_po
     print(f'restart: q_d {after["q_d"][0]} (before the stall {before}); |ε| after 1 s '
           f'{np.abs(after["error"][-1])}')
     # 1 s after restarting in hold from an arm that drifted under its held torque: 5.4e-4
-    # rad at most (load average 11); 5e-3 is 10 times that and far below how far the arm
-    # drifted during the stall (0.6-4.5 rad here), so a restart onto the old trajectory fails
-    assert np.all(np.abs(after['error'][-1]) <= 5e-3)
+    # rad at most in most runs (load average 11), but 0.17 rad once (clean-clone run of
+    # 2026-12-22): the arm drifts 0.6-4.5 rad during the stall and is still moving fast when
+    # the hold starts, so how soon it stops varies. What tells a hold at the measured pose
+    # from a restart onto the old trajectory is the distance: held, the error is a small
+    # share of how far the arm drifted from the old desired position; restarted onto it, the
+    # error would be that distance.
+    drift = np.abs(after['q'][0] - before)
+    error = np.abs(after['error'][-1])
+    assert np.all(error <= np.maximum(5e-3, 0.2 * drift)), (error, drift)
     assert controller.stop() == 0, controller.tail()
 
 

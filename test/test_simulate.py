@@ -101,8 +101,9 @@ def test_real_arm_files_track_and_stay_smooth_offline(arm):
 def test_command_line_runs_a_shipped_arm_and_a_users_urdf(tmp_path, capsys):
     from test_mujoco_arm import two_link_urdf
 
-    assert main(['--arm', 'panda', '--law', 'ntsosm', '--duration', '6',
+    assert main(['--arm', 'panda', '--law', 'ntsosm', '--duration', '6', '--no-figures',
                  '--out', str(tmp_path / 'panda')]) == 0
+    assert not sorted((tmp_path / 'panda').glob('*.png'))  # the metrics only
     data = json.loads((tmp_path / 'panda' / 'metrics.json').read_text())
     assert data['arm'] == 'panda' and len(data['ntsosm']['rms_after']) == 7
     urdf = tmp_path / 'mine.urdf'

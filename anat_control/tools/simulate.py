@@ -82,6 +82,8 @@ def main(argv=None) -> int:
                         default='zero_s0', help="NTSOSM-TDE's S(0) handling (docs/method.md)")
     parser.add_argument('--settle-time', type=float, default=5.0,
                         help='start of the steady-state window of the metrics (s)')
+    parser.add_argument('--no-figures', action='store_true',
+                        help='write the metrics only, without the figures')
     args = parser.parse_args(argv)
     try:
         scenario, base = setup(args)
@@ -97,7 +99,8 @@ def main(argv=None) -> int:
     print(f'{args.scenario} on {scenario.arm}: {len(laws)} law(s) x {scenario.duration:g} s '
           f'simulated in {wall:.2f} s wall')
     report(traces, args.out, settle_time=args.settle_time,
-           extra={'scenario': args.scenario, 'arm': scenario.arm})
+           extra={'scenario': args.scenario, 'arm': scenario.arm},
+           figures=not args.no_figures)
     return 0
 
 
