@@ -2,8 +2,11 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+import math
 
 import numpy as np
+
+from ..params import Param
 
 #: The paper's amplitudes (rad) of its three joints (docs/method.md).
 PAPER_AMPLITUDE = (0.5, 0.4, 0.3)
@@ -44,3 +47,20 @@ class StartGoalMove:
     @property
     def n_joints(self) -> int:
         return self._start.shape[0]
+
+
+def start_goal_parameters(prefix: str, kind: str, noun: str) -> tuple[Param, ...]:
+    """The controller parameters of a :class:`StartGoalMove` kind, ``prefix`` + each field,
+    with the defaults of its fields and the bounds ``__post_init__`` checks; ``kind`` and
+    ``noun`` word their descriptions ("quintic: duration of the move (s)")."""
+    return (
+        Param(f'{prefix}start', 'per_joint', 0.0, f'{kind}: start per joint (rad)'),
+        Param(f'{prefix}goal', 'per_joint', StartGoalMove.goal,
+              f'{kind}: goal per joint (rad); default: 0.5, 0.4, 0.3, then 0'),
+        Param(f'{prefix}duration', 'float', StartGoalMove.duration,
+              f'{kind}: duration of the {noun} (s)', low=0.0, low_inclusive=False,
+              high=math.inf, high_inclusive=False),
+        Param(f'{prefix}t_start', 'float', StartGoalMove.t_start,
+              f'{kind}: start time of the {noun} (s)', low=0.0, high=math.inf,
+              high_inclusive=False),
+    )

@@ -2,22 +2,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-import math
 
-from ...params import Param
-from ..base import PAPER_AMPLITUDE, StartGoalMove
+from ..base import StartGoalMove, start_goal_parameters
 
 NAME = 'quintic'
 PREFIX = 'move_'
-PARAMETERS = (
-    Param('move_start', 'per_joint', 0.0, 'quintic: start per joint (rad)'),
-    Param('move_goal', 'per_joint', PAPER_AMPLITUDE,
-          'quintic: goal per joint (rad); default: 0.5, 0.4, 0.3, then 0'),
-    Param('move_duration', 'float', 4.0, 'quintic: duration of the move (s)', low=0.0,
-          low_inclusive=False, high=math.inf, high_inclusive=False),
-    Param('move_t_start', 'float', 1.0, 'quintic: start time of the move (s)', low=0.0,
-          high=math.inf, high_inclusive=False),
-)
+PARAMETERS = start_goal_parameters(PREFIX, NAME, 'move')
 #: The move ``tune --reference quintic`` makes across the file's sinusoid (s).
 MOVE_DURATION_S = 3.0
 MOVE_T_START_S = 1.0

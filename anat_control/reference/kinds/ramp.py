@@ -7,24 +7,14 @@ test of how a law meets a velocity step, next to the quintic's smooth move.
 from __future__ import annotations
 
 from dataclasses import dataclass
-import math
 
 import numpy as np
 
-from ...params import Param
-from ..base import PAPER_AMPLITUDE, StartGoalMove
+from ..base import StartGoalMove, start_goal_parameters
 
 NAME = 'ramp'
 PREFIX = 'ramp_'
-PARAMETERS = (
-    Param('ramp_start', 'per_joint', 0.0, 'ramp: start per joint (rad)'),
-    Param('ramp_goal', 'per_joint', PAPER_AMPLITUDE,
-          'ramp: goal per joint (rad); default: 0.5, 0.4, 0.3, then 0'),
-    Param('ramp_duration', 'float', 4.0, 'ramp: duration of the ramp (s)', low=0.0,
-          low_inclusive=False, high=math.inf, high_inclusive=False),
-    Param('ramp_t_start', 'float', 1.0, 'ramp: start time of the ramp (s)', low=0.0,
-          high=math.inf, high_inclusive=False),
-)
+PARAMETERS = start_goal_parameters(PREFIX, NAME, 'ramp')
 
 
 @dataclass(frozen=True)
